@@ -79,8 +79,13 @@ def write_ronin(folder: Path, m: dict, annotated: bool = True, grav_key: str = "
 
 
 def write_oxiod(root: Path, m: dict, name: str = "handheld/data1/2", r_cal: np.ndarray | None = None,
-                yaw_off: float = 0.8, time_col: np.ndarray | None = None) -> Path:
-    """OxIOD ``<mode>/<session>/syn/imuK.csv`` + ``viK.csv``: headerless, constant time column, Vicon x,y,z,w."""
+                yaw_off: float = 0.8, time_col: np.ndarray | None = None, yaw_drift: float = 0.0,
+                field: np.ndarray | None = None) -> Path:
+    """OxIOD ``<mode>/<session>/syn/imuK.csv`` + ``viK.csv``: headerless, constant time column, Vicon x,y,z,w.
+
+    ``yaw_drift`` [rad/s] makes the attitude's heading drift from the truth (as CoreMotion's does); ``field`` is
+    a constant global magnetic field [uT] written, in the device frame, into the magnetometer columns.
+    """
     from imot.data.readers.oxiod import R_CAL_WXYZ
 
     r_cal = R_CAL_WXYZ if r_cal is None else r_cal
@@ -89,12 +94,13 @@ def write_oxiod(root: Path, m: dict, name: str = "handheld/data1/2", r_cal: np.n
     syn.mkdir(parents=True, exist_ok=True)
     n = m["t"].shape[0]
     # R_vicon = R_off R_att R_cal and the device's true orientation is R_vicon R_cal^-1 = R_off R_att.
-    r_att = rotations.multiply(rotations.yaw_quaternion(np.full(n, -yaw_off)), m["ori"])
+    r_att = rotations.multiply(rotations.yaw_quaternion(-yaw_off - yaw_drift * m["t"]), m["ori"])
+    mag = np.zeros((n, 3)) if field is None else rotations.rotate(rotations.conjugate(m["ori"]), np.tile(field, (n, 1)))
     yaw, pitch, roll = rotations.to_scipy(r_att).as_euler("ZXY").T
     grav = rotations.rotate(rotations.conjugate(r_att), np.tile([0.0, 0.0, -1.0], (n, 1)))
     user = -m["acc"] / GRAVITY - grav
     time = np.full(n, 1.4955e11) if time_col is None else time_col
-    imu = np.column_stack([time, roll, pitch, yaw, m["gyro"], grav, user, np.zeros((n, 3))])
+    imu = np.column_stack([time, roll, pitch, yaw, m["gyro"], grav, user, mag])
     q_vic = rotations.multiply(m["ori"], r_cal)
     vi = np.column_stack([time, 55308 + np.arange(n), m["pos"], q_vic[:, [1, 2, 3, 0]]])
     np.savetxt(syn / f"imu{k}.csv", imu, delimiter=",", fmt="%.9g")

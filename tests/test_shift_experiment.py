@@ -119,3 +119,6 @@ def test_orientation_kind_on_real_oxiod(tmp_path):
     rows = json.loads((out / "shift_orientation.json").read_text())
     gt, dev = rows["orientation=ground_truth"]["tiny"], rows["orientation=device"]["tiny"]
     assert set(gt) == set(dev) and len(gt) == 2 and gt != dev
+    gyro = rows["orientation=device, heading=gyro"]["tiny"]
+    mag = rows["orientation=device, heading=magnetometer"]["tiny"]
+    assert set(gyro) == set(mag) == set(gt) and len({str(r) for r in (dev, gyro, mag)}) == 3

@@ -13,7 +13,9 @@ the test sequences, standing still beside it) and a CDF plot of the per-sequence
   gains from x0.5 to x2, constant biases, a gravity-tilt error of a few degrees and sample-time jitter; the
   extra plot shows each method's ATE against the size of each shift.
 * ``orientation``: the test list read with the ground-truth orientation and with the device's own
-  (``orientation=ground_truth`` / ``device``, OxIOD's reader options, start-aligned by the reader).
+  (``orientation=ground_truth`` / ``device``, OxIOD's reader options, start-aligned by the reader), the latter
+  also with its heading re-propagated by the gyroscope and held to the magnetometer (``heading=gyro`` /
+  ``magnetometer``, :mod:`imot.data.heading`).
 
 Methods are tokens ``NAME[+aug][+tta]``: ``NAME`` a registered network (``imot`` is configuration i at
 compact size with the decoder study's training recipe, the best iMoT of that study; ``imot_full`` the full
@@ -44,6 +46,9 @@ from imot.report.tables import markdown_table
 from imot.training.recipe import IMOT_I, IMOT_I_TRAIN, SENSOR_AUGMENT
 
 KINDS = ("placement", "subject", "sensor", "orientation")
+#: (orientation, heading) reader options of the ``orientation`` kind's rows.
+ORIENTATION_SOURCES = (("ground_truth", "attitude"), ("device", "attitude"), ("device", "gyro"),
+                       ("device", "magnetometer"))
 TTA_ROTATIONS = 4
 DEFAULT_METHODS = ("imot", "imot+aug", "imot+aug+tta", "ronin_resnet")
 #: The sensor sweep: (family, field of SensorShift, values); the unshifted row comes first.
@@ -347,15 +352,19 @@ def _sweep_plot(s: ShiftSettings, rows: dict[str, dict[str, dict[str, float]]]) 
 def run_orientation(s: ShiftSettings) -> list[Path]:
     methods = _given_or_trained(s)
     rows = {}
-    for source in ("ground_truth", "device"):
-        preps = _test_preps(s, {"orientation": source})
+    for source, heading in ORIENTATION_SOURCES:
+        options = {"orientation": source} | ({"heading": heading} if heading != "attitude" else {})
+        preps = _test_preps(s, options)
         row = {"standing still": standing_still_ate(preps)}
         for label, (runs, tta) in methods.items():
-            key = "".join(c if c.isalnum() else "_" for c in f"{label}_{source}")
+            tag = source if heading == "attitude" else f"{source}_{heading}"
+            key = "".join(c if c.isalnum() else "_" for c in f"{label}_{tag}")
             row[label] = evaluate_runs(runs, preps, s.out / "eval_orientation", tta, key)
-        rows[f"orientation={source}"] = row
+        rows[f"orientation={source}" + (f", heading={heading}" if heading != "attitude" else "")] = row
     notes = [f"- test list `{rel(s.lists.get('test_unseen'))}` of `{rel(s.root)}` read with each orientation "
-             "source (the reader aligns the device orientation's heading to the ground truth at the start)."]
+             "source (the reader aligns the device orientation's heading to the ground truth at the start); "
+             "`heading=gyro|magnetometer`: the device orientation's heading corrected with the phone's own "
+             "gyroscope or magnetometer (imot.data.heading)."]
     return write_table(s, "Ground-truth against device orientation", rows, notes)
 
 

@@ -20,6 +20,9 @@ Orientation sources (option ``orientation``, recorded in ``metadata["orientation
   result tables must say which source they used.
 * ``"device"``: CoreMotion's attitude, start-aligned by one yaw, R_off * R_att, with R_off the yaw (about world z)
   of R_vicon(0) * R_cal^-1 * R_att(0)^-1 taken from the first frame only: what a phone would have at run time.
+  Option ``heading`` (device only, recorded as ``metadata["heading"]``): ``"attitude"`` (default) keeps
+  CoreMotion's heading, ``"gyro"`` re-propagates it with the gyroscope, ``"magnetometer"`` also holds it to the
+  magnetometer columns (:mod:`imot.data.heading`; its docstring has the measured effect).
 
 Ground truth: ``pos`` is the Vicon translation [m] in the Vicon room frame (z up); ``ori_gt`` is the
 Vicon-derived device orientation in that frame. Both orientation sources are expressed in the same Vicon frame,
@@ -50,6 +53,7 @@ from scipy.spatial.transform import Rotation
 
 from imot import rotations
 from imot.data.errors import DataError
+from imot.data.heading import HEADINGS, correct_heading
 from imot.data.registry import register_reader
 from imot.data.sequence import GRAVITY, Sequence, nominal_timestamps
 from imot.data.splits import oxiod_name
@@ -229,6 +233,18 @@ def _repair(g: dict[str, np.ndarray], q_att: np.ndarray, q_vic: np.ndarray, pos:
     return q_vic, d, pos
 
 
+def _magnetometer(imu: np.ndarray, imu_path: Path, heading: str) -> np.ndarray | None:
+    """The magnetic field columns [uT], where the heading needs them; a dead magnetometer is an error."""
+    if heading != "magnetometer":
+        return None
+    mag = imu[:, 13:16]
+    dead = np.linalg.norm(mag, axis=1) < 1.0
+    if dead.mean() > 0.01:
+        raise DataError(imu_path, f"magnetometer columns 14-16 read (near) zero in {int(dead.sum())} of "
+                        f"{dead.size} rows; heading=magnetometer needs a working magnetometer")
+    return mag
+
+
 def _metadata(imu_path: Path, orientation: str, g: dict[str, np.ndarray], repair_glitches: bool) -> dict[str, Any]:
     return {
         "format": "oxiod",
@@ -245,9 +261,15 @@ def _metadata(imu_path: Path, orientation: str, g: dict[str, np.ndarray], repair
 
 
 @register_reader("oxiod", detect=detect, rate_hz=RATE_HZ, description="OxIOD syn/imuK.csv + viK.csv (Vicon)")
-def read_oxiod(path: str | Path, orientation: str = "ground_truth", repair_glitches: bool = True) -> Sequence:
+def read_oxiod(
+    path: str | Path, orientation: str = "ground_truth", repair_glitches: bool = True, heading: str = "attitude"
+) -> Sequence:
     if orientation not in ("ground_truth", "device"):
         raise DataError(path, f"OxIOD orientation must be 'ground_truth' or 'device', got {orientation!r}")
+    if heading not in HEADINGS:
+        raise DataError(path, f"OxIOD heading must be one of {', '.join(HEADINGS)}, got {heading!r}")
+    if heading != "attitude" and orientation != "device":
+        raise DataError(path, f"heading={heading!r} corrects the device orientation; use it with orientation=device")
     imu_path, vi_path, imu, vi = _load_pair(Path(path))
     warnings_: list[str] = []
     t, rate, msg = _timestamps(imu[:, 0], imu_path, imu.shape[0])
@@ -268,8 +290,10 @@ def read_oxiod(path: str | Path, orientation: str = "ground_truth", repair_glitc
         ori = ori_gt
     else:
         yaw0 = float(rotations.swing_yaw(d[0]))
-        ori = rotations.multiply(rotations.yaw_quaternion(np.array(yaw0)), q_att)
+        q_dev = correct_heading(q_att, gyro, rate, heading, _magnetometer(imu, imu_path, heading))
+        ori = rotations.multiply(rotations.yaw_quaternion(np.array(yaw0)), q_dev)
         meta["start_yaw_deg"] = float(np.degrees(yaw0))
+        meta["heading"] = heading
     return Sequence(
         name=oxiod_name(imu_path),
         rate_hz=rate,

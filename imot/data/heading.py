@@ -1,0 +1,110 @@
+"""Heading of a phone's own orientation: re-propagated with the gyroscope, or held to the magnetometer.
+
+A phone's orientation gets its tilt right (gravity is always there to see) but its heading drifts: on the
+shared OxIOD files CoreMotion's attitude, aligned with the Vicon heading at the first frame, is off by
+15-260 degrees at the end of a 2-5 minute walk (RMS 9-172 degrees, ``benchmarks/heading_study.py``), and no
+velocity network can undo that (docs/results/robustness/README.md#device-orientation). Each correction here
+changes only the rotation about the global vertical, q -> Rz(c(t)) q, so the tilt is the phone's own, and each
+uses only the phone's sensors (no ground truth beyond the start alignment the readers already do):
+
+* ``"gyro"``: the heading's rate of change replaced by the gyroscope's rate about the vertical, (R w)_z, which
+  is exact for any tilt. It integrates the gyroscope's bias (0.1-0.6 deg/s on these files) but none of the
+  attitude filter's own heading corrections, which on the trolley walks are what drifts.
+* ``"magnetometer"``: that gyro heading pulled towards the magnetometer's by a complementary filter: the
+  heading error e(t) (the field's current heading against its heading over the first ``reference_s`` seconds)
+  goes through a critically damped second-order low-pass, C(s) = (2 w s + w^2) / (s^2 + 2 w s + w^2) with
+  w = 1 / ``tau_s``. Being type 2, the loop follows a constant gyro-bias drift without lag, which a first-order
+  filter of the same time constant cannot (it lags by rate x tau). Samples whose field strength leaves the
+  reference by more than ``norm_gate`` (relative) or whose dip angle leaves it by more than ``dip_gate_deg``
+  are disturbances (steel, a trolley, a laptop): the last trusted error is held through them.
+
+Both are causal and vectorised (cumulative sums, :func:`scipy.signal.lfilter`), so a streaming odometer can run
+them too. The settings were chosen on the OxIOD training and validation walks only (the table of
+``benchmarks/heading_study.py``): over those 9 walks the mean RMS heading error is 38.6 degrees for the
+attitude, 27.7 for the gyro heading and 8.6 for the magnetometer heading with the defaults below. The magnetometer is
+raw (uncalibrated) on OxIOD; a hard-iron fit on the walk itself made the handheld walks worse (the phone barely
+rotates out of the horizontal, so the fit mistakes the vertical field for an offset), so none is applied.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.signal import bilinear, lfilter
+
+from imot import rotations
+
+HEADINGS = ("attitude", "gyro", "magnetometer")
+
+
+@dataclass(frozen=True)
+class MagneticHeading:
+    """Settings of the magnetometer's complementary filter (chosen on the OxIOD train + validation walks)."""
+
+    tau_s: float = 30.0  # time constant [s]: shorter trusts the magnetometer more
+    norm_gate: float = 0.05  # field strength allowed off its reference, relative
+    dip_gate_deg: float = 5.0  # dip angle allowed off its reference [deg]
+    reference_s: float = 2.0  # the first seconds that define the field's reference heading, strength and dip
+
+    def __post_init__(self) -> None:
+        for name in ("tau_s", "norm_gate", "dip_gate_deg", "reference_s"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"MagneticHeading.{name} must be a positive number, got {value!r}")
+
+
+def gyro_heading(ori: np.ndarray, gyro: np.ndarray, rate_hz: float) -> np.ndarray:
+    """``ori`` (N, 4) with its heading re-propagated by the gyroscope (N, 3) [rad/s]; the first frame unchanged."""
+    dt = 1.0 / rate_hz
+    gyro_rate = rotations.rotate(ori, gyro)[:, 2]  # the gyroscope's rate about the global vertical
+    step = rotations.multiply(ori[1:], rotations.conjugate(ori[:-1]))  # global-frame increments
+    own_rate = rotations.to_scipy(step).as_rotvec()[:, 2] / dt
+    correction = np.concatenate([[0.0], np.cumsum(gyro_rate[:-1] - own_rate) * dt])
+    return rotations.multiply(rotations.yaw_quaternion(correction), ori)
+
+
+def _held_where_untrusted(error: np.ndarray, field: np.ndarray, n_ref: int, cfg: MagneticHeading) -> np.ndarray:
+    norm = np.linalg.norm(field, axis=1)
+    dip = np.degrees(np.arctan2(field[:, 2], np.linalg.norm(field[:, :2], axis=1)))
+    trusted = (np.abs(norm / norm[:n_ref].mean() - 1.0) < cfg.norm_gate) & (
+        np.abs(dip - dip[:n_ref].mean()) < cfg.dip_gate_deg
+    )
+    trusted[:n_ref] = True
+    last_trusted = np.maximum.accumulate(np.where(trusted, np.arange(error.size), 0))
+    return error[last_trusted]
+
+
+def magnetic_heading(
+    ori: np.ndarray, mag: np.ndarray, rate_hz: float, cfg: MagneticHeading | None = None
+) -> np.ndarray:
+    """``ori`` (N, 4) with its heading held to the magnetometer ``mag`` (N, 3, device frame, any unit)."""
+    cfg = cfg or MagneticHeading()
+    field = rotations.rotate(ori, mag)
+    heading = np.unwrap(np.arctan2(field[:, 1], field[:, 0]))
+    n_ref = int(np.clip(round(cfg.reference_s * rate_hz), 1, heading.size))
+    error = _held_where_untrusted(heading[:n_ref].mean() - heading, field, n_ref, cfg)
+    w = 1.0 / cfg.tau_s
+    b, a = bilinear([2.0 * w, w * w], [1.0, 2.0 * w, w * w], fs=rate_hz)
+    return rotations.multiply(rotations.yaw_quaternion(lfilter(b, a, error)), ori)
+
+
+def correct_heading(
+    ori: np.ndarray,
+    gyro: np.ndarray,
+    rate_hz: float,
+    heading: str,
+    mag: np.ndarray | None = None,
+    cfg: MagneticHeading | None = None,
+) -> np.ndarray:
+    """One of :data:`HEADINGS`: ``attitude`` returns ``ori`` as it is; ``magnetometer`` needs ``mag``."""
+    if heading not in HEADINGS:
+        raise ValueError(f"heading must be one of {', '.join(HEADINGS)}, got {heading!r}")
+    if heading == "attitude":
+        return ori
+    fused = gyro_heading(ori, gyro, rate_hz)
+    if heading == "gyro":
+        return fused
+    if mag is None:
+        raise ValueError("the magnetometer heading needs magnetometer samples")
+    return magnetic_heading(fused, mag, rate_hz, cfg)
