@@ -112,3 +112,42 @@ def test_oxiod_reader_heading_errors_name_the_file(tmp_path):
         read(imu, orientation="device", heading="compass")
     with pytest.raises(DataError, match=r"imu2\.csv.*magnetometer columns 14-16 read \(near\) zero"):
         read(imu, orientation="device", heading="magnetometer")
+
+
+def write_csv_with_field(path, m: dict, att: np.ndarray, mag: np.ndarray | None):
+    frame = fx.csv_frame(m, with_pos=False)
+    for i, a in enumerate("wxyz"):
+        frame[f"q_{a}"] = att[:, i]
+    if mag is not None:
+        for i, a in enumerate("xyz"):
+            frame[f"mag_{a}"] = mag[:, i]
+    frame.to_csv(path, index=False)
+    return path
+
+
+def test_csv_reader_heading_option(tmp_path):
+    m = fx.motion(n=3000, rate=100.0, yaw_rate=0.3)
+    att = drifting(m, 0.01)
+    path = write_csv_with_field(tmp_path / "walk.csv", m, att, device_field(m, m["t"].size))
+    plain = read(path)
+    assert plain.metadata["heading"] == "file"
+    assert heading_error_deg(plain.ori, m["ori"])[-1] > 15
+    for heading in ("gyro", "magnetometer"):
+        seq = read(path, heading=heading)
+        assert seq.metadata["heading"] == heading
+        assert heading_error_deg(seq.ori, m["ori"]).max() < 1.0, heading
+
+
+def test_csv_reader_heading_errors_name_the_file(tmp_path):
+    m = fx.motion(n=400, rate=100.0)
+    no_mag = write_csv_with_field(tmp_path / "a.csv", m, m["ori"], None)
+    with pytest.raises(DataError, match=r"a\.csv.*missing column\(s\) mag_x, mag_y, mag_z"):
+        read(no_mag, heading="magnetometer")
+    with pytest.raises(DataError, match=r"a\.csv.*heading must be one of file, gyro, magnetometer"):
+        read(no_mag, heading="compass")
+    mag = device_field(m, 400)
+    mag[50] = np.nan
+    holed = write_csv_with_field(tmp_path / "b.csv", m, m["ori"], mag)
+    with pytest.raises(DataError, match=r"b\.csv.*mag_x\.\.mag_z: 1 rows with NaN/inf, first at row 50"):
+        read(holed, heading="magnetometer")
+    assert read(holed).metadata["heading"] == "file"  # the magnetometer is not read without the option

@@ -54,13 +54,16 @@ class MagneticHeading:
                 raise ValueError(f"MagneticHeading.{name} must be a positive number, got {value!r}")
 
 
-def gyro_heading(ori: np.ndarray, gyro: np.ndarray, rate_hz: float) -> np.ndarray:
-    """``ori`` (N, 4) with its heading re-propagated by the gyroscope (N, 3) [rad/s]; the first frame unchanged."""
-    dt = 1.0 / rate_hz
-    gyro_rate = rotations.rotate(ori, gyro)[:, 2]  # the gyroscope's rate about the global vertical
+def gyro_heading(ori: np.ndarray, gyro: np.ndarray, rate_hz: float, t: np.ndarray | None = None) -> np.ndarray:
+    """``ori`` (N, 4) with its heading re-propagated by the gyroscope (N, 3) [rad/s]; the first frame unchanged.
+
+    ``t`` (N,) [s] gives the sample times where they are not exactly 1 / ``rate_hz`` apart.
+    """
+    dt = np.diff(t) if t is not None else np.full(ori.shape[0] - 1, 1.0 / rate_hz)
+    gyro_turn = rotations.rotate(ori[:-1], gyro[:-1])[:, 2] * dt  # the gyroscope's turn about the vertical
     step = rotations.multiply(ori[1:], rotations.conjugate(ori[:-1]))  # global-frame increments
-    own_rate = rotations.to_scipy(step).as_rotvec()[:, 2] / dt
-    correction = np.concatenate([[0.0], np.cumsum(gyro_rate[:-1] - own_rate) * dt])
+    own_turn = rotations.to_scipy(step).as_rotvec()[:, 2]
+    correction = np.concatenate([[0.0], np.cumsum(gyro_turn - own_turn)])
     return rotations.multiply(rotations.yaw_quaternion(correction), ori)
 
 
@@ -96,13 +99,17 @@ def correct_heading(
     heading: str,
     mag: np.ndarray | None = None,
     cfg: MagneticHeading | None = None,
+    t: np.ndarray | None = None,
 ) -> np.ndarray:
-    """One of :data:`HEADINGS`: ``attitude`` returns ``ori`` as it is; ``magnetometer`` needs ``mag``."""
+    """One of :data:`HEADINGS`: ``attitude`` returns ``ori`` as it is; ``magnetometer`` needs ``mag``.
+
+    ``t``: sample times for the gyroscope's integration (the magnetometer's filter runs at ``rate_hz``).
+    """
     if heading not in HEADINGS:
         raise ValueError(f"heading must be one of {', '.join(HEADINGS)}, got {heading!r}")
     if heading == "attitude":
         return ori
-    fused = gyro_heading(ori, gyro, rate_hz)
+    fused = gyro_heading(ori, gyro, rate_hz, t)
     if heading == "gyro":
         return fused
     if mag is None:

@@ -12,6 +12,14 @@ One file, comma separated, one header row with these columns (any order; extra c
   z up (Android's game rotation vector, reordered to w first); its heading may be arbitrary.
 * ``pos_*`` (optional, all three or none): ground-truth position in metres in the same global frame; without
   them the recording is for inference only.
+* ``mag_*`` (optional, all three or none): the magnetometer, device frame, any unit (uT usually, raw or
+  calibrated); read only for ``heading="magnetometer"``.
+
+Option ``heading`` corrects a drifting heading of ``q_*`` with the phone's own sensors, changing only the
+rotation about the vertical (:mod:`imot.data.heading`): ``"file"`` (default) keeps it, ``"gyro"``
+re-propagates it with the gyroscope, ``"magnetometer"`` also holds it to ``mag_*``. On OxIOD's phone this
+took the recipe network's ATE on the phone's own orientation from 2.98 to 0.75 m
+(docs/results/robustness/README.md#device-orientation-orientationmd-benchmarksheading_studypy).
 
 Other units are accepted only when declared: ``gyro_units="deg/s"``, ``acc_units="g"`` (reader options, e.g.
 ``imot data info rec.csv --set acc_units=g``). Undeclared wrong units are refused by the Sequence's unit check
@@ -26,12 +34,15 @@ import numpy as np
 import pandas as pd
 
 from imot.data.errors import DataError
+from imot.data.heading import correct_heading
 from imot.data.readers._common import require_columns, stack_columns
 from imot.data.registry import register_reader
 from imot.data.sequence import GRAVITY, Sequence
 
 COLUMNS = ["t", "gyro_x", "gyro_y", "gyro_z", "acc_x", "acc_y", "acc_z", "q_w", "q_x", "q_y", "q_z"]
 POS_COLUMNS = ["pos_x", "pos_y", "pos_z"]
+MAG_COLUMNS = ["mag_x", "mag_y", "mag_z"]
+CSV_HEADINGS = ("file", "gyro", "magnetometer")
 
 
 def detect(path: Path) -> bool:
@@ -47,9 +58,12 @@ def detect(path: Path) -> bool:
 
 @register_reader("csv", detect=detect, rate_hz=0.0, description="plain CSV: t, gyro_*, acc_*, q_w..q_z [, pos_*]")
 def read_csv(
-    path: str | Path, gyro_units: str = "rad/s", acc_units: str = "m/s^2", name: str | None = None
+    path: str | Path, gyro_units: str = "rad/s", acc_units: str = "m/s^2", name: str | None = None,
+    heading: str = "file",
 ) -> Sequence:
     p = Path(path)
+    if heading not in CSV_HEADINGS:
+        raise DataError(p, f"heading must be one of {', '.join(CSV_HEADINGS)}, got {heading!r}")
     if gyro_units not in ("rad/s", "deg/s"):
         raise DataError(p, f"gyro_units must be 'rad/s' or 'deg/s', got {gyro_units!r}")
     if acc_units not in ("m/s^2", "g"):
@@ -75,6 +89,8 @@ def read_csv(
     dt = np.diff(t)
     good = dt[np.isfinite(dt) & (dt > 0)]
     rate = 1.0 / float(np.median(good)) if good.size else 1.0
+    if heading != "file":
+        q = _corrected(df, p, t, gyro, q, rate, heading)
     return Sequence(
         name=name or p.stem,
         rate_hz=rate,
@@ -86,6 +102,7 @@ def read_csv(
         metadata={
             "format": "csv",
             "orientation_source": "file (q_w..q_z)",
+            "heading": heading,
             "gyro_units_in_file": gyro_units,
             "acc_units_in_file": acc_units,
             "has_ground_truth": pos is not None,
@@ -93,3 +110,34 @@ def read_csv(
         },
         source=str(p),
     )
+
+
+def _corrected(df: pd.DataFrame, p: Path, t: np.ndarray, gyro: np.ndarray, q: np.ndarray, rate: float,
+               heading: str) -> np.ndarray:
+    """``q`` with its heading corrected; needs usable timestamps, unit quaternions and, for the magnetometer,
+    the ``mag_*`` columns."""
+    if t.size < 2 or not (np.isfinite(t).all() and (np.diff(t) > 0).all()):
+        raise DataError(p, f"heading={heading!r} integrates the gyroscope and needs strictly increasing times in t")
+    for label, arr in (("gyro_x..gyro_z", gyro), ("q_w..q_z", q)):
+        _require_finite(arr, label, p, heading)
+    norms = np.linalg.norm(q, axis=1)
+    if not np.all(np.abs(norms - 1.0) < 0.01):
+        raise DataError(p, f"heading={heading!r} needs unit quaternions in q_w..q_z (norm {norms.min():.3g} to "
+                        f"{norms.max():.3g})")
+    mag = None
+    if heading == "magnetometer":
+        require_columns(df.columns, MAG_COLUMNS, p)
+        mag = stack_columns(df, MAG_COLUMNS, p)
+        _require_finite(mag, "mag_x..mag_z", p, heading)
+        if (np.linalg.norm(mag, axis=1) <= 0).mean() > 0.01:
+            raise DataError(p, "mag_x..mag_z read zero in more than 1 % of the rows; heading=magnetometer "
+                            "needs a working magnetometer")
+    return correct_heading(q, gyro, rate, heading, mag, t=t)
+
+
+def _require_finite(arr: np.ndarray, label: str, p: Path, heading: str) -> None:
+    bad = ~np.isfinite(arr).all(axis=1)
+    if bad.any():
+        i = np.flatnonzero(bad)
+        raise DataError(p, f"{label}: {i.size} rows with NaN/inf, first at row {i[0]}; heading={heading!r} "
+                        "integrates over every row, so repair or cut the file")
