@@ -239,3 +239,27 @@ def test_low_sample_rates_simulate_the_same_walk(tmp_path):
         length = low.path_length_m()
         assert length == pytest.approx(high.path_length_m(), rel=1e-3)
         assert 0.2 < length / low.duration_s < 2.0  # a walking pace, stops included
+
+
+def test_every_walker_is_slowest_at_the_top_of_its_bounce():
+    """The inverted-pendulum relation that tells forward from backward holds for every walk, whatever the walker:
+    the trunk's fore-aft speed oscillation is in antiphase with its height (phases drawn uniformly, as the
+    simulator once did, flip it for about half the walks)."""
+    from imot.data.simulator.body import Walker
+    from imot.data.simulator.config import sample_subject
+    from imot.data.simulator.planner import plan_path
+
+    correlations = []
+    for k in range(12):
+        rng = np.random.default_rng(k)
+        subject = sample_subject(k, seed=5)
+        walker = Walker(plan_path(40.0, subject, rng), subject, rng)
+        t = np.arange(0.0, 40.0, 0.005)
+        st = walker.state(t)
+        walking = st.gait > 0.5
+        fwd = np.stack([np.cos(st.heading), np.sin(st.heading)], axis=1)
+        osc_speed = np.sum(np.gradient(st.pos[:, :2] - st.path_xy, t, axis=0) * fwd, axis=1)
+        height = st.pos[:, 2] - walker.height_com
+        assert walking.mean() > 0.3
+        correlations.append(np.corrcoef(osc_speed[walking], height[walking])[0, 1])
+    assert max(correlations) < -0.5, np.round(correlations, 2)

@@ -45,6 +45,40 @@ def axis_quaternion(axis: int, angle: np.ndarray) -> np.ndarray:
     return q
 
 
+#: Spread [rad] of each gait term's phase about its physiological value, per walk.
+PHASE_SPREAD_RAD = 0.25
+
+
+def gait_phases(rng: np.random.Generator) -> np.ndarray:
+    """Phases (8,) of the gait terms of :meth:`Walker.state` relative to the step phase theta.
+
+    theta = 0 is mid-stance, where the centre of mass is highest (the bounce is cos theta). Walking is an
+    inverted pendulum: the trunk is slowest at mid-stance and fastest at the step-to-step transition (theta = pi),
+    where the heel strikes and the centre of mass is lowest. So the fore-aft surge displacement is -sin theta
+    (phase pi) and the heel-strike bump sits at theta = pi; the forward direction of a walk is written in that
+    relation between the vertical and the fore-aft motion, as in real gait. Which foot leads is a coin toss
+    (a shift of pi of every half-step-rate term together): lateral sway toward the stance foot peaks at
+    mid-stance, the pelvis turns furthest at heel strike and rolls furthest at mid-stance. Each phase is spread
+    by :data:`PHASE_SPREAD_RAD` about those values, so walkers differ.
+
+    An earlier version drew every phase uniformly, which makes "forward" and "backward" equally likely for the
+    same sensor signal and left networks unable to learn a new walker's direction (validation MSE near the
+    standing-still level on held-out subjects, docs/results/robustness/README.md#the-simulators-gait-phases).
+    """
+    foot = np.pi * rng.integers(2)
+    centre = np.array([
+        foot,  # 0: half-step-rate share of the bounce (the left/right difference)
+        np.pi,  # 1: heel strike at the lowest point
+        np.pi,  # 2: fore-aft surge, -sin theta
+        np.pi / 2 + foot,  # 3: lateral sway, toward the stance foot at mid-stance
+        foot,  # 4: pelvis yaw, furthest at heel strike
+        np.pi / 2 + foot,  # 5: trunk roll, furthest at mid-stance
+        0.0,  # 6: trunk pitch at the step rate
+        0.0,  # 7: spare
+    ])
+    return centre + rng.normal(0.0, PHASE_SPREAD_RAD, size=8)
+
+
 class Walker:
     """A subject following a :class:`Plan`; ``state(t)`` evaluates the trunk at any times (vectorised)."""
 
@@ -60,7 +94,7 @@ class Walker:
         self.heading = control_spline(tau0, dt, plan.heading)
         self.gait = control_spline(tau0, dt, plan.gait)
         self.phase = control_spline(tau0, dt, plan.cadence).antiderivative()
-        self.phi = rng.uniform(0, 2 * np.pi, size=8)  # phases of the gait terms relative to the step phase
+        self.phi = gait_phases(rng)  # phases of the gait terms relative to the step phase
         self.heel_kappa = rng.uniform(6.0, 10.0)
 
     def state(self, t: np.ndarray) -> BodyState:
