@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+from pathlib import Path
 
 import pytest
 from conftest import SHARED_DATA
@@ -17,7 +18,7 @@ def test_shipped_checkpoint_is_small_packed_and_loads_weights_only():
     state = load_checkpoint(CHECKPOINT)  # weights_only=True inside
     assert state["model_name"] == "imot" and "optimizer" not in state
     model, cfg = load_model_from_run(CHECKPOINT)
-    assert cfg["data"]["format"] == "ronin" and cfg["data"]["root"].endswith("sim_pre")  # simulated walks only
+    assert cfg["data"]["format"] == "ronin" and "sim_pre" in Path(cfg["data"]["root"]).name  # simulated walks only
     assert int(cfg["window"]) == 100 and float(cfg["rate_hz"]) == pytest.approx(100.0, rel=1e-6)
 
 
