@@ -85,6 +85,12 @@ def ate(pred: np.ndarray, gt: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.sum(d * d, axis=1))))
 
 
+def standing_still_ate(gt: np.ndarray) -> float:
+    """ATE [m] of an estimate that never leaves the start position: the level any method must beat."""
+    gt = np.asarray(gt, dtype=np.float64)
+    return ate(np.repeat(gt[:1], gt.shape[0], axis=0), gt)
+
+
 def minute_samples(rate_hz: float, minutes: float = 1.0) -> int:
     """Samples in ``minutes`` at ``rate_hz`` (6000 at 100 Hz, 12000 at 200 Hz)."""
     if not np.isfinite(rate_hz) or rate_hz <= 0:

@@ -18,6 +18,8 @@ def test_demo_writes_a_report_with_every_method(tmp_path):
     # a numeric ATE row for both test splits
     assert re.search(r"\| seen \| ATE \[m\] \|( [*\d.]+ \|){4}", report)
     assert re.search(r"\| unseen \| ATE \[m\] \|( [*\d.]+ \|){4}", report)
+    still = re.search(r"Standing still .* mean ATE of ([\d.]+) m on the seen and ([\d.]+) m on the unseen", report)
+    assert still and min(float(still.group(1)), float(still.group(2))) > 0.5  # walks leave their start
     links = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", report)
     for link in links:
         assert (out / link).stat().st_size > 1000, link

@@ -173,3 +173,10 @@ def test_ate_matches_evo_ape_on_random_walks():
         ape.process_data((traj(gt), traj(pred)))
         ref = ape.get_statistic(evo_metrics.StatisticsType.rmse)
         assert ate(pred, gt) == pytest.approx(ref, rel=1e-9)
+
+
+def test_standing_still_ate_is_the_rms_distance_from_the_start():
+    from imot.metrics import standing_still_ate
+
+    gt = np.array([[1.0, 1.0], [4.0, 5.0], [1.0, 1.0], [1.0, 13.0]])  # distances 0, 5, 0, 12
+    assert standing_still_ate(gt) == pytest.approx(np.sqrt((25 + 144) / 4))

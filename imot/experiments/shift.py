@@ -173,11 +173,9 @@ def folds(walks: list[dict[str, Any]], kind: str, only: list[str] | None) -> dic
 
 def standing_still_ate(preps: list[Any]) -> dict[str, float]:
     """Per-sequence ATE of an estimate that never leaves the start position (the level to beat)."""
-    out = {}
-    for p in preps:
-        d = p.pos[:, :2] - p.pos[:1, :2]
-        out[p.name] = float(np.sqrt(np.mean(np.sum(d * d, axis=1))))
-    return out
+    from imot.metrics import standing_still_ate as still
+
+    return {p.name: still(p.pos[:, :2]) for p in preps}
 
 
 def evaluate_runs(runs: list[Path], preps: list[Any], out: Path, tta: int, name: str) -> dict[str, float]:

@@ -88,6 +88,7 @@ def write_demo_report(out: Path, plan: DemoPlan, budget: float, wall_s: float, p
     # The experiment's markdown links its plots relative to its own folder; rewrite them for report.md.
     table = re.sub(r"\]\((?!https?:|/)([^)]+\.png)\)", r"](experiment/\1)", table)
     table = "\n".join("#" + ln if ln.startswith("#") else ln for ln in table.splitlines())  # nest its headings
+    still = standing_still_sentence(out / "data")
     lines = [
         "# imot demo report",
         "",
@@ -97,6 +98,7 @@ def write_demo_report(out: Path, plan: DemoPlan, budget: float, wall_s: float, p
         f"machine; the whole demo took {wall_s / 60:.1f} min. Ground truth is used at the first frame only (start "
         "position and heading); see each evaluation folder's metrics.json for the metadata.",
         "",
+        *([still, ""] if still else []),
         table,
     ]
     md = atomic_write_text(out / "report.md", "\n".join(lines) + "\n")
@@ -104,3 +106,29 @@ def write_demo_report(out: Path, plan: DemoPlan, budget: float, wall_s: float, p
 
     atomic_write_text(out / "report.html", markdown_page(md.read_text(), out, "imot demo report"))
     return md
+
+
+def standing_still_sentence(data: Path) -> str:
+    """The ATE of never leaving the start on each test list of the demo's data: the level to beat."""
+    import warnings
+
+    import numpy as np
+
+    from imot.data.registry import read_sequence
+    from imot.data.splits import resolve_split
+    from imot.metrics import standing_still_ate
+
+    parts = []
+    for split, label in (("list_test_seen.txt", "seen"), ("list_test_unseen.txt", "unseen")):
+        if not (data / split).is_file():
+            continue
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            values = [standing_still_ate(read_sequence(p, format="ronin").pos[:, :2])
+                      for p in resolve_split(data, data / split)]
+        if values:
+            parts.append(f"{float(np.mean(values)):.2f} m on the {label}")
+    if not parts:
+        return ""
+    return ("Standing still (an estimate that never leaves the start) scores a mean ATE of "
+            + " and ".join(parts) + " test subjects' walks: the level every method must beat.")
