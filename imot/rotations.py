@@ -133,3 +133,19 @@ def swing_yaw(q: np.ndarray) -> np.ndarray:
     """
     q = np.asarray(q, dtype=np.float64)
     return 2.0 * np.arctan2(q[..., 3], q[..., 0])
+
+
+def rotvec_quaternion(rv: np.ndarray) -> np.ndarray:
+    """(N, 3) rotation vectors -> (N, 4) quaternions, vectorised and exact near zero."""
+    rv = np.asarray(rv, dtype=np.float64)
+    ang = np.linalg.norm(rv, axis=-1, keepdims=True)
+    sinc = np.where(ang > 1e-12, np.sin(ang / 2) / np.where(ang > 1e-12, ang, 1.0), 0.5)
+    return np.concatenate([np.cos(ang / 2), rv * sinc], axis=-1)
+
+
+def quaternion_rotvec(q: np.ndarray) -> np.ndarray:
+    """(N, 4) -> (N, 3) rotation vectors (shortest rotation)."""
+    q = canonical(q)
+    s = np.linalg.norm(q[..., 1:], axis=-1, keepdims=True)
+    ang = 2 * np.arctan2(s, q[..., :1])
+    return q[..., 1:] * np.where(s > 1e-12, ang / np.where(s > 1e-12, s, 1.0), 2.0)

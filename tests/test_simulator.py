@@ -8,7 +8,7 @@ from imot.cli import main as cli_main
 from imot.data import global_features, read_sequence
 from imot.data.sequence import GRAVITY
 from imot.data.simulator import PLACEMENTS, SimConfig, assign_splits, simulate_dataset, simulate_recording
-from imot.data.simulator.placements import quaternion_rotvec
+from imot.rotations import quaternion_rotvec
 
 IDEAL = SimConfig(noise=False, seed=3)
 

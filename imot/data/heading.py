@@ -62,7 +62,7 @@ def gyro_heading(ori: np.ndarray, gyro: np.ndarray, rate_hz: float, t: np.ndarra
     dt = np.diff(t) if t is not None else np.full(ori.shape[0] - 1, 1.0 / rate_hz)
     gyro_turn = rotations.rotate(ori[:-1], gyro[:-1])[:, 2] * dt  # the gyroscope's turn about the vertical
     step = rotations.multiply(ori[1:], rotations.conjugate(ori[:-1]))  # global-frame increments
-    own_turn = rotations.to_scipy(step).as_rotvec()[:, 2]
+    own_turn = rotations.quaternion_rotvec(step)[:, 2]
     correction = np.concatenate([[0.0], np.cumsum(gyro_turn - own_turn)])
     return rotations.multiply(rotations.yaw_quaternion(correction), ori)
 

@@ -25,6 +25,7 @@ from scipy.spatial.transform import Rotation
 
 from imot import rotations
 from imot.data.simulator.body import BodyState, axis_quaternion
+from imot.rotations import quaternion_rotvec, rotvec_quaternion
 
 #: Wobble amplitude per axis [deg] and whether the placement hangs from the trunk.
 _WOBBLE_DEG = {"handheld": 3.0, "swing": 4.0, "pocket": 2.0, "bag": 5.0, "body": 1.5, "trolley": 0.3}
@@ -39,22 +40,6 @@ def _frame(x: list[float], y: list[float]) -> np.ndarray:
     yv /= np.linalg.norm(yv)
     m = np.stack([xv, yv, np.cross(xv, yv)], axis=1)
     return rotations.from_scipy(Rotation.from_matrix(m))[0]
-
-
-def rotvec_quaternion(rv: np.ndarray) -> np.ndarray:
-    """(N, 3) rotation vectors -> (N, 4) quaternions, vectorised and exact near zero."""
-    rv = np.asarray(rv, dtype=np.float64)
-    ang = np.linalg.norm(rv, axis=-1, keepdims=True)
-    sinc = np.where(ang > 1e-12, np.sin(ang / 2) / np.where(ang > 1e-12, ang, 1.0), 0.5)
-    return np.concatenate([np.cos(ang / 2), rv * sinc], axis=-1)
-
-
-def quaternion_rotvec(q: np.ndarray) -> np.ndarray:
-    """(N, 4) -> (N, 3) rotation vectors (shortest rotation)."""
-    q = rotations.canonical(q)
-    s = np.linalg.norm(q[..., 1:], axis=-1, keepdims=True)
-    ang = 2 * np.arctan2(s, q[..., :1])
-    return q[..., 1:] * np.where(s > 1e-12, ang / np.where(s > 1e-12, s, 1.0), 2.0)
 
 
 @dataclass

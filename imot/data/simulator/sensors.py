@@ -30,7 +30,7 @@ import numpy as np
 
 from imot import rotations
 from imot.data.sequence import GRAVITY
-from imot.data.simulator.placements import quaternion_rotvec, rotvec_quaternion
+from imot.rotations import quaternion_rotvec, rotvec_quaternion
 
 H = 1e-3  # s, finite-difference step for the true derivatives
 
