@@ -419,6 +419,51 @@ def test_stream_command_equals_predict(recording, tmp_path, capsys):
     np.testing.assert_allclose(got[:, 1:], batch[frames], atol=2e-6, rtol=0)  # printed with 6 decimals
 
 
+@pytest.mark.parametrize("heading", ["gyro", "magnetometer"])
+def test_stream_heading_correction_equals_predict(recording, tmp_path, capsys, heading):
+    """``imot stream --heading H`` corrects the heading on the fly and gives ``imot predict``'s trajectory with
+    the CSV reader's ``heading`` option, on a phone whose heading drifts (the correction changes the result)."""
+    from imot import rotations
+    from imot.cli import main
+
+    seq, _, ckpt = recording
+    drifted = rotations.multiply(rotations.yaw_quaternion(0.05 * (seq.t - seq.t[0])), seq.ori)
+    mag = rotations.rotate(rotations.conjugate(seq.ori), np.tile([15.0, 0.0, -45.0], (seq.n_samples, 1)))
+    csv = tmp_path / "drift.csv"
+    rows = np.column_stack([seq.t, seq.gyro, seq.acc, drifted, mag])
+    csv.write_text("t,gyro_x,gyro_y,gyro_z,acc_x,acc_y,acc_z,q_w,q_x,q_y,q_z,mag_x,mag_y,mag_z\n"
+                   + "\n".join(",".join(repr(float(v)) for v in r) for r in rows) + "\n")
+    trajs = {}
+    for option in ("file", heading):
+        traj = tmp_path / f"{option}.csv"
+        assert main(["predict", "--checkpoint", str(ckpt), "--input", str(csv), "--out", str(traj),
+                     "--reader-options", json.dumps({"heading": option})]) == 0
+        trajs[option] = np.loadtxt(traj, delimiter=",", skiprows=1)
+    from imot.data.registry import read_sequence
+
+    fixed = read_sequence(csv, format="csv", heading=heading).ori  # the correction undoes the 23-degree drift
+    assert np.degrees(np.abs(rotations.swing_yaw(rotations.multiply(seq.ori[-1:], rotations.conjugate(
+        drifted[-1:]))))) > 20
+    np.testing.assert_allclose(np.abs((fixed * seq.ori).sum(axis=1)), 1.0, atol=1e-3)
+    assert not np.allclose(trajs[heading], trajs["file"])
+    capsys.readouterr()
+    assert main(["stream", "--checkpoint", str(ckpt), "--input", str(csv), "--stride", "10",
+                 "--heading", heading]) == 0
+    got = _read_fixes(capsys.readouterr().out)
+    frames = got[:, 0].astype(int)
+    assert frames[-1] == seq.n_samples - 1
+    np.testing.assert_allclose(got[:, 1:], trajs[heading][frames], atol=2e-6, rtol=0)
+    if heading == "magnetometer":  # without the columns: a clear error naming them and the option
+        assert main(["stream", "--checkpoint", str(ckpt), "--input", str(recording[1]), "--heading", heading]) == 1
+        err = capsys.readouterr().err
+        assert "header lacks column(s) mag_x, mag_y, mag_z (--heading magnetometer reads them)" in err
+        lines = csv.read_text().splitlines()
+        lines[300] = lines[300].rsplit(",", 1)[0] + ",nan"  # a NaN magnetometer reading: that line is dropped
+        csv.write_text("\n".join(lines) + "\n")
+        assert main(["stream", "--checkpoint", str(ckpt), "--input", str(csv), "--heading", heading]) == 0
+        assert "drift.csv:301: malformed line (mag is not finite (NaN or inf)); skipped" in capsys.readouterr().err
+
+
 def test_stream_malformed_lines(recording, tmp_path, capsys):
     from imot.cli import main
 

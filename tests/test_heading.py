@@ -10,7 +10,7 @@ import pytest
 
 from imot import rotations
 from imot.data.errors import DataError, DataWarning
-from imot.data.heading import MagneticHeading, correct_heading, gyro_heading, magnetic_heading
+from imot.data.heading import HeadingTracker, MagneticHeading, correct_heading, gyro_heading, magnetic_heading
 from imot.data.registry import read_sequence
 
 FIELD = np.array([15.0, 0.0, -45.0])  # uT: a horizontal part and a larger downward part, as in Oxford
@@ -83,6 +83,49 @@ def test_correct_heading_choices_and_errors():
         correct_heading(att, m["gyro"], 100.0, "compass")
     with pytest.raises(ValueError, match="tau_s"):
         MagneticHeading(tau_s=0.0)
+
+
+def _chunked(tracker: HeadingTracker, m: dict, ori: np.ndarray, mag: np.ndarray | None, sizes) -> np.ndarray:
+    out, i, k = [], 0, 0
+    while i < ori.shape[0]:
+        j = min(ori.shape[0], i + sizes[k % len(sizes)])
+        out.append(tracker.push(m["t"][i:j], m["gyro"][i:j], ori[i:j], None if mag is None else mag[i:j]))
+        i, k = j, k + 1
+    out.append(tracker.finish())
+    return np.concatenate(out)
+
+
+@pytest.mark.parametrize("heading", ["gyro", "magnetometer"])
+def test_heading_tracker_in_chunks_equals_the_batch_correction(heading):
+    """The streaming correction (any chunk sizes, state carried over) gives the batch result, through a
+    magnetic disturbance that is gated and a heading that wraps past +-180 degrees several times."""
+    m = fx.motion(n=6000, rate=100.0, yaw_rate=0.6, tilt_deg=20.0)  # 60 s, 2000 degrees of turning
+    att = drifting(m, 0.03)
+    mag = device_field(m, m["t"].size)
+    burst = slice(2500, 3200)
+    mag[burst] += rotations.rotate(rotations.conjugate(m["ori"][burst]), np.tile([0.0, 30.0, -20.0], (700, 1)))
+    cfg = MagneticHeading(tau_s=10.0)
+    batch = correct_heading(att, m["gyro"], m["rate"], heading, mag, cfg, t=m["t"])
+    for sizes in ([1, 7, 250, 3], [6000], [199, 1, 1, 2]):
+        got = _chunked(HeadingTracker(heading, cfg), m, att, mag, sizes)
+        assert got.shape == batch.shape
+        np.testing.assert_allclose(got, batch, atol=1e-9, rtol=0)
+    # a stream shorter than the magnetometer's 2 s reference is released by finish(), as the batch call gives it
+    short = slice(0, 150)
+    short_batch = correct_heading(att[short], m["gyro"][short], m["rate"], heading, mag[short], cfg, t=m["t"][short])
+    tracker = HeadingTracker(heading, cfg)
+    first = tracker.push(m["t"][short], m["gyro"][short], att[short], mag[short])
+    assert first.shape[0] == (150 if heading == "gyro" else 0)
+    np.testing.assert_allclose(np.concatenate([first, tracker.finish()]), short_batch, atol=1e-9, rtol=0)
+
+
+def test_heading_tracker_errors():
+    m = fx.motion(n=300, rate=100.0)
+    with pytest.raises(ValueError, match="magnetometer samples"):
+        HeadingTracker("magnetometer").push(m["t"], m["gyro"], m["ori"])
+    with pytest.raises(ValueError, match="attitude, gyro, magnetometer"):
+        HeadingTracker("compass")
+    np.testing.assert_array_equal(HeadingTracker("attitude").push(m["t"], m["gyro"], m["ori"]), m["ori"])
 
 
 def read(imu, **options):

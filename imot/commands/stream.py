@@ -20,6 +20,11 @@ Sample rate: measured on the first samples. Another rate than the network's is r
 (anti-aliasing low-pass, linear interpolation, quaternions by normalised interpolation: the resampler of
 ``imot predict``, so the lines still equal its trajectory); stderr says so, and ``frame`` then counts samples at
 the network's rate. A rate below 0.5x the network's is fatal (exit code 1).
+
+Heading: ``--heading gyro`` re-propagates the quaternion's heading with the gyroscope, ``--heading
+magnetometer`` also holds it to the columns ``mag_x,mag_y,mag_z`` (device frame, any unit), as the CSV reader's
+``heading`` option does for ``imot predict`` (:mod:`imot.data.heading`, run causally with its state carried
+from line to line); the magnetometer's reference takes the first 2 s, so the first fix comes that much later.
 """
 
 from __future__ import annotations
@@ -50,6 +55,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--stride", type=_args.positive_int, default=None,
                    help="samples between predictions (default: the run's)")
     p.add_argument("--align-heading", action="store_true", help="first-sample device heading along +x")
+    p.add_argument("--heading", default="file", choices=["file", "gyro", "magnetometer"],
+                   help="the orientation's heading: as in the input (file, default), re-propagated with the "
+                        "gyroscope (gyro), or also held to mag_x,mag_y,mag_z (magnetometer)")
     p.add_argument("--threads", type=_args.positive_int, default=1, help="CPU threads for the network (default 1)")
     _args.add_tta_rotations(p)
     p.set_defaults(func=run)
@@ -107,7 +115,8 @@ def _consume(source: LineSource, parser: LineParser, name: str, rate: float) -> 
 def run(args: argparse.Namespace) -> int:
     import torch
 
-    from imot.deploy.streaming import RateMatchingOdometer, StreamingOdometer
+    from imot.data.readers.csv import MAG_COLUMNS
+    from imot.deploy.streaming import HeadingCorrectingOdometer, RateMatchingOdometer, StreamingOdometer
 
     if args.follow and args.input == "-":
         raise UsageError("--follow needs --input FILE")
@@ -123,8 +132,13 @@ def run(args: argparse.Namespace) -> int:
         odo = RateMatchingOdometer(StreamingOdometer(with_tta(model, args.tta_rotations), window,
                                                      int(args.stride or stride), rate,
                                                      align_heading=args.align_heading))
+    extra: list[str] = []
+    if args.heading != "file":
+        odo = HeadingCorrectingOdometer(odo, args.heading)
+        extra = MAG_COLUMNS if args.heading == "magnetometer" else []
     source, name = _open_input(args)
-    parser = LineParser(odo, name, args.on_error, sys.stdout, sys.stderr)
+    parser = LineParser(odo, name, args.on_error, sys.stdout, sys.stderr, extra=extra,
+                        why_extra="--heading magnetometer reads them")
     sys.stdout.write(FIX_HEADER + "\n")
     sys.stdout.flush()
     try:

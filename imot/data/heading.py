@@ -18,12 +18,15 @@ uses only the phone's sensors (no ground truth beyond the start alignment the re
   reference by more than ``norm_gate`` (relative) or whose dip angle leaves it by more than ``dip_gate_deg``
   are disturbances (steel, a trolley, a laptop): the last trusted error is held through them.
 
-Both are causal and vectorised (cumulative sums, :func:`scipy.signal.lfilter`), so a streaming odometer can run
-them too. The settings were chosen on the OxIOD training and validation walks only (the table of
+Both are causal and vectorised (cumulative sums, :func:`scipy.signal.lfilter`); :class:`HeadingTracker` runs
+them chunk by chunk with their state carried over (``imot stream --heading``), giving the batch result.
+
+The settings were chosen on the OxIOD training and validation walks only (the table of
 ``benchmarks/heading_study.py``): over those 9 walks the mean RMS heading error is 38.6 degrees for the
-attitude, 27.7 for the gyro heading and 8.6 for the magnetometer heading with the defaults below. The magnetometer is
-raw (uncalibrated) on OxIOD; a hard-iron fit on the walk itself made the handheld walks worse (the phone barely
-rotates out of the horizontal, so the fit mistakes the vertical field for an offset), so none is applied.
+attitude, 27.7 for the gyro heading and 8.6 for the magnetometer heading with the defaults below. The
+magnetometer is raw (uncalibrated) on OxIOD; a hard-iron fit on the walk itself made the handheld walks worse
+(the phone barely rotates out of the horizontal, so the fit mistakes the vertical field for an offset), so none
+is applied.
 """
 
 from __future__ import annotations
@@ -69,7 +72,7 @@ def gyro_heading(ori: np.ndarray, gyro: np.ndarray, rate_hz: float, t: np.ndarra
 
 def _held_where_untrusted(error: np.ndarray, field: np.ndarray, n_ref: int, cfg: MagneticHeading) -> np.ndarray:
     norm = np.linalg.norm(field, axis=1)
-    dip = np.degrees(np.arctan2(field[:, 2], np.linalg.norm(field[:, :2], axis=1)))
+    dip = _dip_deg(field)
     trusted = (np.abs(norm / norm[:n_ref].mean() - 1.0) < cfg.norm_gate) & (
         np.abs(dip - dip[:n_ref].mean()) < cfg.dip_gate_deg
     )
@@ -115,3 +118,105 @@ def correct_heading(
     if mag is None:
         raise ValueError("the magnetometer heading needs magnetometer samples")
     return magnetic_heading(fused, mag, rate_hz, cfg)
+
+
+class HeadingTracker:
+    """:func:`correct_heading` on a stream: samples in chunks of any size, their orientations corrected.
+
+    The state the batch functions hold in their cumulative sums is carried between chunks: the gyroscope's
+    last sample and the accumulated correction; for the magnetometer, the field's reference (heading, strength
+    and dip over the first ``reference_s`` seconds), the unwrapped heading, the last trusted error and the
+    filter's delay line. Concatenated, the output equals :func:`correct_heading` on the whole recording (up to
+    float rounding) given the recording's times and its rate measured as 1 / median(dt), as the CSV reader
+    measures it. The magnetometer heading's first samples need the reference, so the first ``reference_s``
+    seconds are held back (``push`` returns fewer orientations than it got, the oldest first) and released
+    together; :meth:`finish` releases whatever is still held at the end of a stream shorter than that.
+    """
+
+    def __init__(self, heading: str, cfg: MagneticHeading | None = None) -> None:
+        if heading not in HEADINGS:
+            raise ValueError(f"heading must be one of {', '.join(HEADINGS)}, got {heading!r}")
+        self.heading, self.cfg = heading, cfg or MagneticHeading()
+        self._prev: tuple[float, np.ndarray, np.ndarray] | None = None  # last (t, orientation, gyro)
+        self._correction = 0.0  # the gyro heading's correction at the last sample
+        self._held: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # (t, fused, mag) before the reference
+        self._ref: dict | None = None  # the magnetometer's reference and filter state, once established
+
+    def push(self, t: np.ndarray, gyro: np.ndarray, ori: np.ndarray, mag: np.ndarray | None = None) -> np.ndarray:
+        """Samples t (n,), gyro (n, 3) [rad/s], ori (n, 4), mag (n, 3) -> corrected orientations (m, 4), m <= n."""
+        t = np.asarray(t, dtype=np.float64).reshape(-1)
+        ori = np.asarray(ori, dtype=np.float64).reshape(-1, 4)
+        if self.heading == "attitude" or t.size == 0:
+            return ori
+        fused = self._gyro(t, np.asarray(gyro, dtype=np.float64).reshape(-1, 3), ori)
+        if self.heading == "gyro":
+            return fused
+        if mag is None:
+            raise ValueError("the magnetometer heading needs magnetometer samples")
+        mag = np.asarray(mag, dtype=np.float64).reshape(-1, 3)
+        if self._ref is not None:
+            return self._magnetic(fused, mag)
+        self._held.append((t, fused, mag))
+        held_t = np.concatenate([h[0] for h in self._held])
+        return self._release(final=False) if held_t.size >= self._n_ref(held_t) else np.zeros((0, 4))
+
+    def finish(self) -> np.ndarray:
+        """The orientations still held (only the magnetometer heading of a stream shorter than the reference)."""
+        return self._release(final=True) if self._held else np.zeros((0, 4))
+
+    def _gyro(self, t: np.ndarray, gyro: np.ndarray, ori: np.ndarray) -> np.ndarray:
+        if self._prev is None:
+            t_all, ori_all, gyro_all, start = t, ori, gyro, 0.0
+        else:
+            pt, pq, pg = self._prev
+            t_all, ori_all, gyro_all = np.r_[pt, t], np.vstack([pq, ori]), np.vstack([pg, gyro])
+            start = self._correction
+        gyro_turn = rotations.rotate(ori_all[:-1], gyro_all[:-1])[:, 2] * np.diff(t_all)
+        own_turn = rotations.quaternion_rotvec(rotations.multiply(ori_all[1:], rotations.conjugate(ori_all[:-1])))[:, 2]
+        steps = np.cumsum(gyro_turn - own_turn)
+        correction = start + (np.r_[0.0, steps] if self._prev is None else steps)
+        self._prev, self._correction = (float(t[-1]), ori[-1:].copy(), gyro[-1:].copy()), float(correction[-1])
+        return rotations.multiply(rotations.yaw_quaternion(correction), ori)
+
+    def _n_ref(self, t: np.ndarray) -> int:
+        rate = 1.0 / float(np.median(np.diff(t))) if t.size > 1 else 1.0
+        return int(max(1, round(self.cfg.reference_s * rate)))
+
+    def _release(self, final: bool) -> np.ndarray:
+        t, fused, mag = (np.concatenate(parts) for parts in zip(*self._held, strict=True))
+        self._held = []
+        n_ref = int(np.clip(self._n_ref(t), 1, t.size))
+        rate = 1.0 / float(np.median(np.diff(t))) if t.size > 1 else 1.0
+        field = rotations.rotate(fused[:n_ref], mag[:n_ref])
+        w = 1.0 / self.cfg.tau_s
+        b, a = bilinear([2.0 * w, w * w], [1.0, 2.0 * w, w * w], fs=rate)
+        self._ref = {
+            "heading": float(np.unwrap(np.arctan2(field[:, 1], field[:, 0])).mean()),
+            "norm": float(np.linalg.norm(field, axis=1).mean()),
+            "dip": float(_dip_deg(field).mean()),
+            "b": b, "a": a, "zi": np.zeros(max(len(a), len(b)) - 1),
+            "last_heading": None, "last_error": 0.0, "n_ref": n_ref,
+        }
+        return self._magnetic(fused, mag)
+
+    def _magnetic(self, fused: np.ndarray, mag: np.ndarray) -> np.ndarray:
+        ref, cfg = self._ref, self.cfg
+        field = rotations.rotate(fused, mag)
+        raw = np.arctan2(field[:, 1], field[:, 0])
+        first = ref["last_heading"] is None
+        heading = np.unwrap(raw) if first else np.unwrap(np.r_[ref["last_heading"], raw])[1:]
+        error = ref["heading"] - heading
+        trusted = (np.abs(np.linalg.norm(field, axis=1) / ref["norm"] - 1.0) < cfg.norm_gate) & (
+            np.abs(_dip_deg(field) - ref["dip"]) < cfg.dip_gate_deg
+        )
+        if first:
+            trusted[: ref["n_ref"]] = True
+        last = np.maximum.accumulate(np.where(trusted, np.arange(error.size), -1))
+        held = np.where(last >= 0, error[np.maximum(last, 0)], ref["last_error"])
+        correction, ref["zi"] = lfilter(ref["b"], ref["a"], held, zi=ref["zi"])
+        ref["last_heading"], ref["last_error"] = float(heading[-1]), float(held[-1])
+        return rotations.multiply(rotations.yaw_quaternion(correction), fused)
+
+
+def _dip_deg(field: np.ndarray) -> np.ndarray:
+    return np.degrees(np.arctan2(field[:, 2], np.linalg.norm(field[:, :2], axis=1)))

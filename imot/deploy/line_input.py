@@ -24,7 +24,7 @@ from imot.data.readers.csv import COLUMNS
 from imot.errors import ImotError
 
 if TYPE_CHECKING:
-    from imot.deploy.streaming import Fix, RateMatchingOdometer, StreamingOdometer
+    from imot.deploy.streaming import Fix, HeadingCorrectingOdometer, RateMatchingOdometer, StreamingOdometer
 
 #: The header of the fix lines :meth:`LineParser.emit` writes.
 FIX_HEADER = "frame,t_s,x_m,y_m,vx_mps,vy_mps"
@@ -92,10 +92,13 @@ class LineParser:
     malformed line on and sets :attr:`stopped`. ``name`` names the input in the reports, ``prog`` the command.
     """
 
-    def __init__(self, odo: RateMatchingOdometer | StreamingOdometer, name: str, on_error: str, out: TextIO,
-                 err: TextIO, prog: str = "imot stream") -> None:
+    def __init__(self, odo: RateMatchingOdometer | StreamingOdometer | HeadingCorrectingOdometer, name: str,
+                 on_error: str, out: TextIO, err: TextIO, prog: str = "imot stream",
+                 extra: Sequence[str] = (), why_extra: str = "") -> None:
         self.odo, self.name, self.on_error, self.out, self.err = odo, name, on_error, out, err
         self.prog = prog
+        # columns beyond the layout's (e.g. mag_x..mag_z), passed to the odometer's push after the quaternion
+        self.columns, self.extra, self.why_extra = list(COLUMNS) + list(extra), len(extra), why_extra
         self.line_no = 0
         self.cols: list[int] | None = None
         self.n_fields = 0
@@ -127,7 +130,11 @@ class LineParser:
         if missing:
             raise DataError(self.name, f"line {self.line_no}: header lacks column(s) {', '.join(missing)} "
                             f"(expected {','.join(COLUMNS)}, see imot.data.readers.csv)")
-        self.cols = [names.index(c) for c in COLUMNS]
+        missing = [c for c in self.columns[len(COLUMNS):] if c not in names]
+        if missing:
+            raise DataError(self.name, f"line {self.line_no}: header lacks column(s) {', '.join(missing)}"
+                            + (f" ({self.why_extra})" if self.why_extra else ""))
+        self.cols = [names.index(c) for c in self.columns]
         self.n_fields = len(names)
 
     def feed(self, lines: list[str]) -> None:
@@ -147,11 +154,11 @@ class LineParser:
                 entries.append((self.line_no, text, fields, ""))
         if not entries:
             return
-        values = np.full((len(entries), len(COLUMNS)), np.nan)
+        values = np.full((len(entries), len(self.columns)), np.nan)
         ok = np.array([f is not None for _, _, f, _ in entries])
         rows = [[f[c] for c in self.cols] for _, _, f, _ in entries if f is not None]
         try:
-            values[ok] = np.array(rows, dtype=np.float64).reshape(-1, len(COLUMNS))
+            values[ok] = np.array(rows, dtype=np.float64).reshape(-1, len(self.columns))
         except ValueError:  # locate the lines that are not numbers (rare: only then a per-line parse)
             for k, (no, text, f, _) in enumerate(entries):
                 if f is None:
@@ -179,7 +186,8 @@ class LineParser:
 
         while values.shape[0] and not self.stopped:
             try:
-                self.emit(self.odo.push(values[:, 0], values[:, 1:4], values[:, 4:7], values[:, 7:11]))
+                extra = [values[:, 11:]] if self.extra else []
+                self.emit(self.odo.push(values[:, 0], values[:, 1:4], values[:, 4:7], values[:, 7:11], *extra))
                 self.gap_line = None
                 return
             except StreamError as exc:

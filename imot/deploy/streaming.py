@@ -343,6 +343,11 @@ class RateMatchingOdometer:
         """Samples the odometer has received, at its trained rate (after resampling)."""
         return self.odo.n_seen
 
+    @property
+    def gap_rate_hz(self) -> float:
+        """The rate a timestamp gap is judged at now: the input's once measured, the trained rate before."""
+        return self._input_rate or self.odo.rate_hz
+
     def push(self, t, gyro, acc, quat) -> list[Fix]:
         """Feed samples as :meth:`StreamingOdometer.push` does (same checks, same :class:`StreamError` indices)."""
         t = np.asarray(t, dtype=np.float64).reshape(-1)
@@ -353,7 +358,7 @@ class RateMatchingOdometer:
         # gaps are judged at the input's rate once it is measured, at the trained rate before (a rate the input
         # may not fall below by half, so a normal step never looks like a gap); resampling would otherwise
         # interpolate across a gap, and a single absurd timestamp would pass as "increasing"
-        check_samples(t, gyro, acc, quat, self._last_t, self._input_rate or self.odo.rate_hz)
+        check_samples(t, gyro, acc, quat, self._last_t, self.gap_rate_hz)
         self._last_t = float(t[-1])
         if self.decided:
             return self._forward(t, gyro, acc, quat, final=False)
@@ -392,3 +397,67 @@ class RateMatchingOdometer:
             return self.odo.push(t, gyro, acc, quat)
         tk, f, _, q = self._resampler.push(t, np.concatenate([gyro, acc], axis=1), None, quat, final=final)
         return self.odo.push(tk, f[:, :3], f[:, 3:], q) if tk.size else []
+
+
+class HeadingCorrectingOdometer:
+    """An odometer fed orientations whose heading is corrected on the fly (:class:`imot.data.heading.HeadingTracker`).
+
+    ``heading``: ``"gyro"`` re-propagates the orientation's heading with the gyroscope, ``"magnetometer"`` also
+    holds it to the magnetometer samples passed to :meth:`push` (device frame, any unit): the corrections of
+    the CSV reader's ``heading`` option, so ``imot stream --heading H`` gives the trajectory of
+    ``imot predict --reader-options '{"heading": "H"}'``. The magnetometer heading needs the field's reference
+    over its first seconds, so those samples reach the odometer together once the reference is known (the
+    first fix comes that much later; nothing else is delayed). Samples are checked here with the odometer's
+    own rules before they are held, so a :class:`StreamError`'s index is still the sample's index in the chunk.
+    """
+
+    def __init__(self, odometer: RateMatchingOdometer, heading: str, cfg=None) -> None:
+        from imot.data.heading import HeadingTracker
+
+        self.odo, self.heading = odometer, heading
+        self.tracker = HeadingTracker(heading, cfg)
+        self._held: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # (t, gyro, acc) not yet released
+        self._last_t = -np.inf
+
+    @property
+    def note(self) -> str | None:
+        return self.odo.note
+
+    @property
+    def rate_hz(self) -> float:
+        return self.odo.rate_hz
+
+    @property
+    def n_seen(self) -> int:
+        return self.odo.n_seen
+
+    def push(self, t, gyro, acc, quat, mag=None) -> list[Fix]:
+        """Feed samples as :meth:`RateMatchingOdometer.push` does, with ``mag`` (n, 3) for the magnetometer."""
+        t = np.asarray(t, dtype=np.float64).reshape(-1)
+        n = t.shape[0]
+        gyro, acc, quat = (np.asarray(a, dtype=np.float64).reshape(n, w) for a, w in ((gyro, 3), (acc, 3), (quat, 4)))
+        if n == 0:
+            return []
+        check_samples(t, gyro, acc, quat, self._last_t, self.odo.gap_rate_hz)
+        if self.heading == "magnetometer":
+            if mag is None:
+                raise ValueError("the magnetometer heading needs magnetometer samples")
+            mag = np.asarray(mag, dtype=np.float64).reshape(n, 3)
+            bad = ~np.isfinite(mag).all(axis=1)
+            if bad.any():
+                raise StreamError("mag is not finite (NaN or inf)", int(np.argmax(bad)))
+        self._last_t = float(t[-1])
+        self._held.append((t, gyro, acc))
+        return self._forward(self.tracker.push(t, gyro, quat, mag))
+
+    def finish(self) -> list[Fix]:
+        """End of the input: what the heading filter still held, then the odometer's own end."""
+        return self._forward(self.tracker.finish()) + self.odo.finish()
+
+    def _forward(self, quat: np.ndarray) -> list[Fix]:
+        m = quat.shape[0]
+        if m == 0:
+            return []
+        t, gyro, acc = (np.concatenate(parts) for parts in zip(*self._held, strict=True))
+        self._held = [(t[m:], gyro[m:], acc[m:])] if m < t.size else []
+        return self.odo.push(t[:m], gyro[:m], acc[:m], quat)
