@@ -206,6 +206,38 @@ def ablation_table(out: Path) -> str:
     return "\n".join(lines) + "\n"
 
 
+def curves_plot(out: Path, path: Path) -> Path:
+    """Validation MSE per epoch of every finished ``abl_*`` / ``ronin_resnet`` run (one line a seed), log scale:
+    whether the curves have flattened at the study's budget."""
+    from matplotlib.figure import Figure
+
+    from imot.report.plots import method_colors
+
+    runs = sorted(f.parent for f in out.glob("*/run/losses.csv"))
+    names = [f"abl_{c}" for c in ABLATION_CONFIGS] + ["ronin_resnet"]
+    colors = method_colors(names)
+    fig = Figure(figsize=(7, 4.2))
+    ax = fig.add_subplot()
+    labelled: set[str] = set()
+    for run in runs:
+        variant = run.parent.name.rsplit("_s", 1)[0]
+        if variant not in names:
+            continue
+        rows = list(csv.DictReader((run / "losses.csv").open()))
+        ax.plot([int(r["epoch"]) for r in rows], [float(r["val_mse"]) for r in rows], color=colors[variant],
+                label=None if variant in labelled else variant.removeprefix("abl_"), lw=1.2, marker=".", ms=3)
+        labelled.add(variant)
+    ax.set_yscale("log")
+    ax.set_xlabel("epoch")
+    ax.set_ylabel("validation MSE [(m/s)^2]")
+    ax.set_title(f"validation MSE per epoch, one line a seed ({out.name})")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    return path
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--variants", default="", help="comma-separated names of VARIANTS (or NAME=MODEL:PRESET:k=v)")
@@ -220,7 +252,11 @@ def main() -> None:
     ap.add_argument("--test", action="store_true", help="also evaluate on lists/oxiod/test_unseen.txt")
     ap.add_argument("--table", action="store_true", help="print the table of every finished variant")
     ap.add_argument("--ablation-table", action="store_true", help="print Table 1's layout of the abl_* variants")
+    ap.add_argument("--curves", metavar="PNG", help="plot the validation MSE per epoch of the abl_* runs")
     args = ap.parse_args()
+    if args.curves:
+        print(curves_plot(Path(args.out), Path(args.curves)))
+        return
     if args.table:
         print(table(Path(args.out)), end="")
         return
