@@ -7,10 +7,11 @@ and every method's trajectory on one map for the best and the worst sequence of 
 per test sequence in ``OUT/experiment/overlay_<list>/``). It is ``imot experiment table2`` on simulated data, so
 a rerun reuses what finished and resumes what was interrupted.
 
-Budgets (2 CPU cores): the default takes about 10 minutes in all, ``--quick`` about 2. The data are simulated
-at 100 Hz (1 s windows of T = 100 samples, as on OxIOD) to keep the transformer affordable on a CPU; the
-networks are RoNIN's ResNet18 as published and iMoT's full architecture (config xv) in its ``compact`` preset
-(FFN 512, 32 particles: about 10x cheaper than ``paper``); ``--preset paper`` trains the paper's size.
+Budgets (2 CPU cores): the default trains each network for 3.5 minutes and takes under 10 minutes in all,
+``--quick`` about 3. The data are simulated at 100 Hz (1 s windows of T = 100 samples, as on OxIOD) to keep the
+transformer affordable on a CPU; the networks are RoNIN's ResNet18 as published and iMoT's full architecture
+(config xv) in its ``compact`` preset (FFN 512, 16 particles, no dropout); ``--preset paper`` trains the
+paper's size. What other networks and plans give on these data: docs/results/demo/README.md.
 """
 
 from __future__ import annotations

@@ -192,9 +192,8 @@ class StreamingOdometer:
         """
         if self.finished:
             raise RuntimeError("push() after finish(); call reset_state() for a new recording")
-        t = np.asarray(t, dtype=np.float64).reshape(-1)
+        t, gyro, acc, quat = as_chunk(t, gyro, acc, quat)
         n = t.shape[0]
-        gyro, acc, quat = (np.asarray(a, dtype=np.float64).reshape(n, w) for a, w in ((gyro, 3), (acc, 3), (quat, 4)))
         if n == 0:
             return []
         self._check(t, gyro, acc, quat)
@@ -276,6 +275,14 @@ class StreamingOdometer:
         return self.window / 2.0
 
 
+def as_chunk(t, gyro, acc, quat) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """A chunk of samples as float64 arrays t (n,), gyro (n, 3), acc (n, 3), quat (n, 4)."""
+    t = np.asarray(t, dtype=np.float64).reshape(-1)
+    n = t.shape[0]
+    gyro, acc, quat = (np.asarray(a, dtype=np.float64).reshape(n, w) for a, w in ((gyro, 3), (acc, 3), (quat, 4)))
+    return t, gyro, acc, quat
+
+
 def check_samples(
     t: np.ndarray, gyro: np.ndarray, acc: np.ndarray, quat: np.ndarray, last_t: float, rate_hz: float | None = None
 ) -> None:
@@ -311,7 +318,22 @@ def check_samples(
         raise StreamError(f"quaternion is far from unit norm (|q| = {norms[i]:.3f})", i)
 
 
-class RateMatchingOdometer:
+class _Wrapped:
+    """What an odometer wrapping a :class:`StreamingOdometer` (or another wrapper) in ``self.odo`` passes on."""
+
+    odo: StreamingOdometer | RateMatchingOdometer
+
+    @property
+    def rate_hz(self) -> float:
+        return self.odo.rate_hz
+
+    @property
+    def n_seen(self) -> int:
+        """Samples the odometer has received, at its trained rate (after resampling)."""
+        return self.odo.n_seen
+
+
+class RateMatchingOdometer(_Wrapped):
     """A :class:`StreamingOdometer` fed at its trained rate whatever the input's rate.
 
     The input rate is measured on the first ``min(PROBE, window)`` samples (the odometer could not predict
@@ -335,24 +357,14 @@ class RateMatchingOdometer:
         self._input_rate: float | None = None  # measured on the first samples
 
     @property
-    def rate_hz(self) -> float:
-        return self.odo.rate_hz
-
-    @property
-    def n_seen(self) -> int:
-        """Samples the odometer has received, at its trained rate (after resampling)."""
-        return self.odo.n_seen
-
-    @property
     def gap_rate_hz(self) -> float:
         """The rate a timestamp gap is judged at now: the input's once measured, the trained rate before."""
         return self._input_rate or self.odo.rate_hz
 
     def push(self, t, gyro, acc, quat) -> list[Fix]:
         """Feed samples as :meth:`StreamingOdometer.push` does (same checks, same :class:`StreamError` indices)."""
-        t = np.asarray(t, dtype=np.float64).reshape(-1)
+        t, gyro, acc, quat = as_chunk(t, gyro, acc, quat)
         n = t.shape[0]
-        gyro, acc, quat = (np.asarray(a, dtype=np.float64).reshape(n, w) for a, w in ((gyro, 3), (acc, 3), (quat, 4)))
         if n == 0:
             return []
         # gaps are judged at the input's rate once it is measured, at the trained rate before (a rate the input
@@ -399,7 +411,7 @@ class RateMatchingOdometer:
         return self.odo.push(tk, f[:, :3], f[:, 3:], q) if tk.size else []
 
 
-class HeadingCorrectingOdometer:
+class HeadingCorrectingOdometer(_Wrapped):
     """An odometer fed orientations whose heading is corrected on the fly (:class:`imot.data.heading.HeadingTracker`).
 
     ``heading``: ``"gyro"`` re-propagates the orientation's heading with the gyroscope, ``"magnetometer"`` also
@@ -423,19 +435,10 @@ class HeadingCorrectingOdometer:
     def note(self) -> str | None:
         return self.odo.note
 
-    @property
-    def rate_hz(self) -> float:
-        return self.odo.rate_hz
-
-    @property
-    def n_seen(self) -> int:
-        return self.odo.n_seen
-
     def push(self, t, gyro, acc, quat, mag=None) -> list[Fix]:
         """Feed samples as :meth:`RateMatchingOdometer.push` does, with ``mag`` (n, 3) for the magnetometer."""
-        t = np.asarray(t, dtype=np.float64).reshape(-1)
+        t, gyro, acc, quat = as_chunk(t, gyro, acc, quat)
         n = t.shape[0]
-        gyro, acc, quat = (np.asarray(a, dtype=np.float64).reshape(n, w) for a, w in ((gyro, 3), (acc, 3), (quat, 4)))
         if n == 0:
             return []
         check_samples(t, gyro, acc, quat, self._last_t, self.odo.gap_rate_hz)

@@ -30,7 +30,8 @@ class DemoPlan:
 
 
 PLANS = {
-    "full": DemoPlan(subjects=10, minutes_per_subject=4.0, recordings_per_subject=2, budget_min=4.0,
+    # 3.5 min a network: the whole demo in under 10 minutes on 2 idle cores (4 min took 10.4 there)
+    "full": DemoPlan(subjects=10, minutes_per_subject=4.0, recordings_per_subject=2, budget_min=3.5,
                      methods=("sins", "pdr", "ronin_resnet", "imot")),
     "quick": DemoPlan(subjects=5, minutes_per_subject=1.0, recordings_per_subject=2, budget_min=0.6,
                       methods=("sins", "pdr", "ronin_resnet", "imot")),
