@@ -464,6 +464,24 @@ def test_stream_heading_correction_equals_predict(recording, tmp_path, capsys, h
         assert "drift.csv:301: malformed line (mag is not finite (NaN or inf)); skipped" in capsys.readouterr().err
 
 
+def test_predict_threads_sets_the_networks_threads(recording, tmp_path, capsys):
+    from imot.cli import main
+
+    seq, csv, ckpt = recording
+    before = torch.get_num_threads()
+    try:
+        torch.set_num_threads(2)
+        assert main(["predict", "--checkpoint", str(ckpt), "--input", str(csv), "--out", str(tmp_path / "a.csv"),
+                     "--no-plot", "--threads", "1"]) == 0
+        assert torch.get_num_threads() == 1
+    finally:
+        torch.set_num_threads(before)
+    with pytest.raises(SystemExit):
+        main(["predict", "--checkpoint", str(ckpt), "--input", str(csv), "--out", str(tmp_path / "b.csv"),
+              "--threads", "0"])
+    assert "--threads" in capsys.readouterr().err
+
+
 def test_stream_malformed_lines(recording, tmp_path, capsys):
     from imot.cli import main
 

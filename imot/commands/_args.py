@@ -84,6 +84,21 @@ def add_tta_rotations(p: argparse.ArgumentParser) -> None:
                    "the velocities turned back (K forward passes a window; default 1 = off)")
 
 
+def add_threads(p: argparse.ArgumentParser) -> None:
+    """``--threads N``: CPU threads of the network (PyTorch's or ONNX Runtime's); default: the library's own."""
+    p.add_argument("--threads", type=positive_int, default=None, metavar="N",
+                   help="CPU threads for the network (default: PyTorch's / ONNX Runtime's own, usually every core); "
+                        "1 for runs side by side")
+
+
+def apply_threads(threads: int | None) -> None:
+    """Set PyTorch's intra-op threads when ``--threads`` was given."""
+    if threads:
+        import torch
+
+        torch.set_num_threads(threads)
+
+
 def device(text: str) -> str:
     """auto, cpu, cuda, cuda:N or mps."""
     if not _DEVICE.match(text.strip()):

@@ -38,6 +38,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--cache-dir", default=".imot_cache", help="feature cache ('' = off)")
     p.add_argument("--no-plots", action="store_true")
     _args.add_tta_rotations(p)
+    _args.add_threads(p)
     p.set_defaults(func=run)
 
 
@@ -55,6 +56,7 @@ def run(args: argparse.Namespace) -> int:
     if not args.model and not (args.checkpoint or args.run):
         raise UsageError("give --run or --checkpoint (or --model for a classical method)")
     check_device(args.device)
+    _args.apply_threads(args.threads)
     options = _args.reader_options(args.reader_options)
     get_reader(args.dataset)
     _args.check_reader_options(args.dataset, options)

@@ -37,6 +37,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--align-heading", action="store_true", help="first-frame device heading along +x")
     p.add_argument("--no-plot", action="store_true")
     _args.add_tta_rotations(p)
+    _args.add_threads(p)
     p.set_defaults(func=run)
 
 
@@ -92,8 +93,9 @@ def run(args: argparse.Namespace) -> int:
 
         t, pos, vel, info = predict_trajectory_onnx(args.onnx, seq, stride=args.stride,
                                                     align_heading=args.align_heading,
-                                                    tta_rotations=args.tta_rotations)
+                                                    tta_rotations=args.tta_rotations, threads=args.threads or 0)
     else:
+        _args.apply_threads(args.threads)
         t, pos, vel, info = predict_trajectory(src, seq, device=args.device, stride=args.stride,
                                                align_heading=args.align_heading, tta_rotations=args.tta_rotations)
     if info.get("resampled"):

@@ -79,8 +79,10 @@ def predict_trajectory_onnx(
     onnx_path: str | Path, recording: Any, stride: int | None = None, align_heading: bool = False,
     batch_size: int = 512,
     tta_rotations: int = 1,
+    threads: int = 0,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
-    """(t, pos (N, 2), vel (N, 2), info) of a recording through ONNX Runtime, from the origin.
+    """(t, pos (N, 2), vel (N, 2), info) of a recording through ONNX Runtime, from the origin (``threads``: ONNX
+    Runtime's intra-op threads, 0 = its default).
 
     The same steps as :func:`imot.evaluation.evaluate.predict_trajectory` (resampling to the network's rate,
     batch path, optional
@@ -90,7 +92,7 @@ def predict_trajectory_onnx(
     from imot.data.windows import prepare
     from imot.evaluation.evaluate import trajectory_without_ground_truth
 
-    model = OnnxModel(onnx_path)
+    model = OnnxModel(onnx_path, threads=threads)
     stride = int(stride or model.eval_stride)
     recording, resampled = match_rate(recording, model.rate_hz)
     prep = prepare(recording)
