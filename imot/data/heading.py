@@ -127,10 +127,11 @@ class HeadingTracker:
     last sample and the accumulated correction; for the magnetometer, the field's reference (heading, strength
     and dip over the first ``reference_s`` seconds), the unwrapped heading, the last trusted error and the
     filter's delay line. Concatenated, the output equals :func:`correct_heading` on the whole recording (up to
-    float rounding) given the recording's times and its rate measured as 1 / median(dt), as the CSV reader
-    measures it. The magnetometer heading's first samples need the reference, so the first ``reference_s``
-    seconds are held back (``push`` returns fewer orientations than it got, the oldest first) and released
-    together; :meth:`finish` releases whatever is still held at the end of a stream shorter than that.
+    float rounding) given the recording's times and its rate as 1 / median(dt) (measured here on the reference
+    seconds, by the CSV reader on the whole file: the same for a steady rate). The magnetometer heading's first
+    samples need the reference, so the first ``reference_s`` seconds are held back (``push`` returns fewer
+    orientations than it got, the oldest first) and released together; :meth:`finish` releases whatever is
+    still held at the end of a stream shorter than that.
     """
 
     def __init__(self, heading: str, cfg: MagneticHeading | None = None) -> None:
