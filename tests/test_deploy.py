@@ -458,10 +458,13 @@ def test_stream_heading_correction_equals_predict(recording, tmp_path, capsys, h
         err = capsys.readouterr().err
         assert "header lacks column(s) mag_x, mag_y, mag_z (--heading magnetometer reads them)" in err
         lines = csv.read_text().splitlines()
-        lines[300] = lines[300].rsplit(",", 1)[0] + ",nan"  # a NaN magnetometer reading: that line is dropped
+        for k in (100, 300):  # NaN magnetometer readings, inside and after the held 2 s: those lines are dropped
+            lines[k] = lines[k].rsplit(",", 1)[0] + ",nan"
         csv.write_text("\n".join(lines) + "\n")
         assert main(["stream", "--checkpoint", str(ckpt), "--input", str(csv), "--heading", heading]) == 0
-        assert "drift.csv:301: malformed line (mag is not finite (NaN or inf)); skipped" in capsys.readouterr().err
+        err = capsys.readouterr().err
+        for line in (101, 301):
+            assert f"drift.csv:{line}: malformed line (mag is not finite (NaN or inf)); skipped" in err
 
 
 def test_predict_threads_sets_the_networks_threads(recording, tmp_path, capsys):
