@@ -63,22 +63,37 @@ def gyro_heading(ori: np.ndarray, gyro: np.ndarray, rate_hz: float, t: np.ndarra
     ``t`` (N,) [s] gives the sample times where they are not exactly 1 / ``rate_hz`` apart.
     """
     dt = np.diff(t) if t is not None else np.full(ori.shape[0] - 1, 1.0 / rate_hz)
-    gyro_turn = rotations.rotate(ori[:-1], gyro[:-1])[:, 2] * dt  # the gyroscope's turn about the vertical
-    step = rotations.multiply(ori[1:], rotations.conjugate(ori[:-1]))  # global-frame increments
-    own_turn = rotations.quaternion_rotvec(step)[:, 2]
-    correction = np.concatenate([[0.0], np.cumsum(gyro_turn - own_turn)])
+    correction = np.concatenate([[0.0], np.cumsum(_turn_increments(ori, gyro, dt))])
     return rotations.multiply(rotations.yaw_quaternion(correction), ori)
 
 
-def _held_where_untrusted(error: np.ndarray, field: np.ndarray, n_ref: int, cfg: MagneticHeading) -> np.ndarray:
-    norm = np.linalg.norm(field, axis=1)
-    dip = _dip_deg(field)
-    trusted = (np.abs(norm / norm[:n_ref].mean() - 1.0) < cfg.norm_gate) & (
-        np.abs(dip - dip[:n_ref].mean()) < cfg.dip_gate_deg
+def _turn_increments(ori: np.ndarray, gyro: np.ndarray, dt: np.ndarray) -> np.ndarray:
+    """Per step between consecutive samples: the gyroscope's turn about the vertical minus the orientation's."""
+    gyro_turn = rotations.rotate(ori[:-1], gyro[:-1])[:, 2] * dt
+    own_turn = rotations.quaternion_rotvec(rotations.multiply(ori[1:], rotations.conjugate(ori[:-1])))[:, 2]
+    return gyro_turn - own_turn
+
+
+def _field_heading(field: np.ndarray) -> np.ndarray:
+    """Heading [rad] of the global-frame field, wrapped to (-pi, pi]."""
+    return np.arctan2(field[:, 1], field[:, 0])
+
+
+def _dip_deg(field: np.ndarray) -> np.ndarray:
+    return np.degrees(np.arctan2(field[:, 2], np.linalg.norm(field[:, :2], axis=1)))
+
+
+def _trusted(field: np.ndarray, norm_ref: float, dip_ref: float, cfg: MagneticHeading) -> np.ndarray:
+    """Samples whose field strength and dip stay within the gates of the reference's."""
+    return (np.abs(np.linalg.norm(field, axis=1) / norm_ref - 1.0) < cfg.norm_gate) & (
+        np.abs(_dip_deg(field) - dip_ref) < cfg.dip_gate_deg
     )
-    trusted[:n_ref] = True
-    last_trusted = np.maximum.accumulate(np.where(trusted, np.arange(error.size), 0))
-    return error[last_trusted]
+
+
+def _low_pass(cfg: MagneticHeading, rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
+    """(b, a) of the critically damped type-2 loop C(s) = (2 w s + w^2) / (s^2 + 2 w s + w^2), w = 1 / tau."""
+    w = 1.0 / cfg.tau_s
+    return bilinear([2.0 * w, w * w], [1.0, 2.0 * w, w * w], fs=rate_hz)
 
 
 def magnetic_heading(
@@ -87,12 +102,14 @@ def magnetic_heading(
     """``ori`` (N, 4) with its heading held to the magnetometer ``mag`` (N, 3, device frame, any unit)."""
     cfg = cfg or MagneticHeading()
     field = rotations.rotate(ori, mag)
-    heading = np.unwrap(np.arctan2(field[:, 1], field[:, 0]))
+    heading = np.unwrap(_field_heading(field))
     n_ref = int(np.clip(round(cfg.reference_s * rate_hz), 1, heading.size))
-    error = _held_where_untrusted(heading[:n_ref].mean() - heading, field, n_ref, cfg)
-    w = 1.0 / cfg.tau_s
-    b, a = bilinear([2.0 * w, w * w], [1.0, 2.0 * w, w * w], fs=rate_hz)
-    return rotations.multiply(rotations.yaw_quaternion(lfilter(b, a, error)), ori)
+    error = heading[:n_ref].mean() - heading
+    trusted = _trusted(field, float(np.linalg.norm(field[:n_ref], axis=1).mean()),
+                       float(_dip_deg(field[:n_ref]).mean()), cfg)
+    trusted[:n_ref] = True
+    held = error[np.maximum.accumulate(np.where(trusted, np.arange(error.size), 0))]
+    return rotations.multiply(rotations.yaw_quaternion(lfilter(*_low_pass(cfg, rate_hz), held)), ori)
 
 
 def correct_heading(
@@ -159,40 +176,36 @@ class HeadingTracker:
             return self._magnetic(fused, mag)
         self._held.append((t, fused, mag))
         held_t = np.concatenate([h[0] for h in self._held])
-        return self._release(final=False) if held_t.size >= self._n_ref(held_t) else np.zeros((0, 4))
+        return self._release() if held_t.size >= self._n_ref(held_t)[0] else np.zeros((0, 4))
 
     def finish(self) -> np.ndarray:
         """The orientations still held (only the magnetometer heading of a stream shorter than the reference)."""
-        return self._release(final=True) if self._held else np.zeros((0, 4))
+        return self._release() if self._held else np.zeros((0, 4))
 
     def _gyro(self, t: np.ndarray, gyro: np.ndarray, ori: np.ndarray) -> np.ndarray:
         if self._prev is None:
-            t_all, ori_all, gyro_all, start = t, ori, gyro, 0.0
-        else:
+            steps = np.r_[0.0, np.cumsum(_turn_increments(ori, gyro, np.diff(t)))]
+        else:  # the step from the previous chunk's last sample to this chunk's first comes first
             pt, pq, pg = self._prev
-            t_all, ori_all, gyro_all = np.r_[pt, t], np.vstack([pq, ori]), np.vstack([pg, gyro])
-            start = self._correction
-        gyro_turn = rotations.rotate(ori_all[:-1], gyro_all[:-1])[:, 2] * np.diff(t_all)
-        own_turn = rotations.quaternion_rotvec(rotations.multiply(ori_all[1:], rotations.conjugate(ori_all[:-1])))[:, 2]
-        steps = np.cumsum(gyro_turn - own_turn)
-        correction = start + (np.r_[0.0, steps] if self._prev is None else steps)
+            steps = np.cumsum(_turn_increments(np.vstack([pq, ori]), np.vstack([pg, gyro]), np.diff(np.r_[pt, t])))
+        correction = self._correction + steps
         self._prev, self._correction = (float(t[-1]), ori[-1:].copy(), gyro[-1:].copy()), float(correction[-1])
         return rotations.multiply(rotations.yaw_quaternion(correction), ori)
 
-    def _n_ref(self, t: np.ndarray) -> int:
+    def _n_ref(self, t: np.ndarray) -> tuple[int, float]:
+        """(samples of the reference, rate) measured on the times held so far."""
         rate = 1.0 / float(np.median(np.diff(t))) if t.size > 1 else 1.0
-        return int(max(1, round(self.cfg.reference_s * rate)))
+        return int(max(1, round(self.cfg.reference_s * rate))), rate
 
-    def _release(self, final: bool) -> np.ndarray:
+    def _release(self) -> np.ndarray:
         t, fused, mag = (np.concatenate(parts) for parts in zip(*self._held, strict=True))
         self._held = []
-        n_ref = int(np.clip(self._n_ref(t), 1, t.size))
-        rate = 1.0 / float(np.median(np.diff(t))) if t.size > 1 else 1.0
+        n_ref, rate = self._n_ref(t)
+        n_ref = min(n_ref, t.size)
         field = rotations.rotate(fused[:n_ref], mag[:n_ref])
-        w = 1.0 / self.cfg.tau_s
-        b, a = bilinear([2.0 * w, w * w], [1.0, 2.0 * w, w * w], fs=rate)
+        b, a = _low_pass(self.cfg, rate)
         self._ref = {
-            "heading": float(np.unwrap(np.arctan2(field[:, 1], field[:, 0])).mean()),
+            "heading": float(np.unwrap(_field_heading(field)).mean()),
             "norm": float(np.linalg.norm(field, axis=1).mean()),
             "dip": float(_dip_deg(field).mean()),
             "b": b, "a": a, "zi": np.zeros(max(len(a), len(b)) - 1),
@@ -201,15 +214,13 @@ class HeadingTracker:
         return self._magnetic(fused, mag)
 
     def _magnetic(self, fused: np.ndarray, mag: np.ndarray) -> np.ndarray:
-        ref, cfg = self._ref, self.cfg
+        ref = self._ref
         field = rotations.rotate(fused, mag)
-        raw = np.arctan2(field[:, 1], field[:, 0])
+        raw = _field_heading(field)
         first = ref["last_heading"] is None
         heading = np.unwrap(raw) if first else np.unwrap(np.r_[ref["last_heading"], raw])[1:]
         error = ref["heading"] - heading
-        trusted = (np.abs(np.linalg.norm(field, axis=1) / ref["norm"] - 1.0) < cfg.norm_gate) & (
-            np.abs(_dip_deg(field) - ref["dip"]) < cfg.dip_gate_deg
-        )
+        trusted = _trusted(field, ref["norm"], ref["dip"], self.cfg)
         if first:
             trusted[: ref["n_ref"]] = True
         last = np.maximum.accumulate(np.where(trusted, np.arange(error.size), -1))
@@ -217,7 +228,3 @@ class HeadingTracker:
         correction, ref["zi"] = lfilter(ref["b"], ref["a"], held, zi=ref["zi"])
         ref["last_heading"], ref["last_error"] = float(heading[-1]), float(held[-1])
         return rotations.multiply(rotations.yaw_quaternion(correction), fused)
-
-
-def _dip_deg(field: np.ndarray) -> np.ndarray:
-    return np.degrees(np.arctan2(field[:, 2], np.linalg.norm(field[:, :2], axis=1)))
