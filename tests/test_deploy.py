@@ -531,18 +531,28 @@ def test_stream_stdin_and_header_error(recording, tmp_path):
     assert "Traceback" not in res.stderr
 
 
-def test_predict_onnx_equals_pytorch(recording, tmp_path):
-    """imot predict --onnx runs the same trajectory through ONNX Runtime."""
+def test_predict_onnx_equals_pytorch(recording, tmp_path, monkeypatch):
+    """imot predict --onnx runs the same trajectory through ONNX Runtime, on the ``--threads`` it is given."""
     from imot.cli import main
+    from imot.deploy import onnx_runtime
 
     seq, csv, ckpt = recording
     onnx_file = tmp_path / "m.onnx"
     assert main(["export", "--checkpoint", str(ckpt), "--onnx", str(onnx_file)]) == 0
+    sessions = []
+    opened = onnx_runtime.OnnxModel.__init__
+
+    def spy(self, *args, **kwargs):
+        opened(self, *args, **kwargs)
+        sessions.append(self.session.get_session_options())
+
+    monkeypatch.setattr(onnx_runtime.OnnxModel, "__init__", spy)
     outs = []
-    for src in (["--checkpoint", str(ckpt)], ["--onnx", str(onnx_file)]):
+    for src in (["--checkpoint", str(ckpt)], ["--onnx", str(onnx_file), "--threads", "3"]):
         out = tmp_path / f"traj_{src[0][2:]}.csv"
         assert main(["predict", *src, "--input", str(csv), "--out", str(out), "--align-heading"]) == 0
         outs.append(np.loadtxt(out, delimiter=",", skiprows=1))
+    assert [(o.intra_op_num_threads, o.inter_op_num_threads) for o in sessions] == [(3, 1)]
     assert outs[0].shape == (seq.n_samples, 5)
     np.testing.assert_allclose(outs[1], outs[0], atol=1e-4, rtol=0)
     assert np.abs(outs[0][:, 1:3]).max() > 0.01
