@@ -67,6 +67,8 @@ RECIPE = ["model.norm=pre", "model.content_init=flatten", "model.refine_input=co
           "warmup_steps=300", "grad_clip=1.0"]
 for _c in ABLATION_CONFIGS:
     VARIANTS[f"abl_{_c}"] = ("imot", _c, COMPACT_SIZES + RECIPE)
+    # the same rows at the paper's sizes (FFN 2048, P = 128, dropout 0.1): for a GPU (benchmarks/gpu_decoder_check.sh)
+    VARIANTS[f"paper_{_c}"] = ("imot", _c, list(RECIPE))
 #: Sensor augmentation of the robustness study (imot.data.augment): another phone's gains, biases and tilt.
 SENSOR_AUG = ["data.window.acc_gain_range=2.0", "data.window.gyro_gain_range=1.25", "data.window.acc_bias=0.2",
               "data.window.gyro_bias=0.05", "data.window.gravity_tilt_deg=5"]
@@ -107,9 +109,11 @@ def run_variant(name: str, args: argparse.Namespace) -> dict:
     lists = Path(args.lists)
     data = DataConfig(format="oxiod", root=args.root, train_list=str(lists / "train.txt"),
                       val_list=str(lists / "val.txt"), cache_dir=args.cache_dir)
+    # on a CPU the budget is the process's CPU time (fair when runs share the cores); on a GPU, wall-clock time
+    clock = "cpu" if args.device == "cpu" else "wall"
     overrides = list(over) + [f"train.seed={args.seed}", f"train.time_budget_min={args.budget}",
-                              f"train.threads={args.threads}", "train.device=cpu", "train.progress=false",
-                              "train.budget_clock=cpu"]
+                              f"train.threads={args.threads}", f"train.device={args.device}", "train.progress=false",
+                              f"train.budget_clock={clock}"]
     cfg = resolve_run_config(model, preset, overrides, data=data)
     run = folder / "run"
     summary_file = run / "summary.json"
@@ -119,7 +123,7 @@ def run_variant(name: str, args: argparse.Namespace) -> dict:
 
     def mean_ate(list_file: str, out: Path) -> float:
         seqs = [read_sequence(p, format="oxiod") for p in resolve_split(args.root, list_file)]
-        ev = evaluate_model(run, seqs, out, dataset="oxiod", test_list=list_file, plots=False, device="cpu")
+        ev = evaluate_model(run, seqs, out, dataset="oxiod", test_list=list_file, plots=False, device=args.device)
         return float(ev["mean"]["ate"])
 
     val_ate = mean_ate(data.val_list, folder / "eval_val")
@@ -174,14 +178,15 @@ def _mean_std(values: list[float], digits: int) -> str:
     return f"{statistics.mean(values):.{digits}f} ± {statistics.stdev(values):.{digits}f}"
 
 
-def ablation_table(out: Path) -> str:
-    """Table 1's layout over seeds: switches, parameters, epochs, windows/s, val MSE, val ATE, test ATE."""
+def ablation_table(out: Path, prefix: str = "abl_") -> str:
+    """Table 1's layout over seeds: switches, parameters, epochs, windows/s, val MSE, val ATE, test ATE, for the
+    ``prefix`` rows (``abl_``: compact sizes; ``paper_``: the paper's)."""
     from imot.models.common import count_parameters
     from imot.models.imot.config import ABLATIONS
     from imot.models.registry import build_model
 
     rows = [json.loads(f.read_text()) for f in sorted(out.glob("*/row.json"))]
-    names = [f"abl_{c}" for c in ABLATION_CONFIGS] + ["ronin_resnet"]
+    names = [f"{prefix}{c}" for c in ABLATION_CONFIGS] + ["ronin_resnet"]
     lines = ["| config | PSD | ASC | APE | Particles | DSM | params [M] | seeds | epochs | windows/s | best val MSE "
              "| val ATE [m] | test ATE [m] |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for name in names:
@@ -248,12 +253,21 @@ def main() -> None:
                     help="CPU minutes per training run (this process, one thread: the time it takes alone)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--device", default="cpu", help="cpu (default; CPU-time budgets), cuda (wall-clock budgets)")
     ap.add_argument("--cache-dir", default=".imot_cache")
     ap.add_argument("--test", action="store_true", help="also evaluate on lists/oxiod/test_unseen.txt")
     ap.add_argument("--table", action="store_true", help="print the table of every finished variant")
     ap.add_argument("--ablation-table", action="store_true", help="print Table 1's layout of the abl_* variants")
+    ap.add_argument("--prefix", default="abl_", help="--ablation-table's rows: abl_ (compact sizes) or paper_")
     ap.add_argument("--curves", metavar="PNG", help="plot the validation MSE per epoch of the abl_* runs")
     args = ap.parse_args()
+    from imot.errors import UsageError
+    from imot.training.checks import check_device
+
+    try:
+        check_device(args.device)
+    except UsageError as exc:
+        raise SystemExit(f"decoder_study.py: {exc}") from None
     if args.curves:
         print(curves_plot(Path(args.out), Path(args.curves)))
         return
@@ -261,7 +275,7 @@ def main() -> None:
         print(table(Path(args.out)), end="")
         return
     if args.ablation_table:
-        print(ablation_table(Path(args.out)), end="")
+        print(ablation_table(Path(args.out), args.prefix), end="")
         return
     for name in [v for v in args.variants.split(";" if ";" in args.variants else ",") if v]:
         row = run_variant(name, args)
