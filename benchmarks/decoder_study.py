@@ -211,6 +211,25 @@ def ablation_table(out: Path, prefix: str = "abl_") -> str:
     return "\n".join(lines) + "\n"
 
 
+def epoch_table(out: Path, epochs: list[int], prefix: str = "abl_") -> str:
+    """Best validation MSE within each run's first N epochs, mean ± std over seeds: whether a configuration learns
+    more per window (at equal epochs) or only costs more per window (at equal CPU time)."""
+    names = [f"{prefix}{c}" for c in ABLATION_CONFIGS] + ["ronin_resnet"]
+    head = " | ".join(f"first {n} epochs" for n in epochs)
+    lines = [f"| config | seeds | {head} |", "|---|---|" + "---|" * len(epochs)]
+    for name in names:
+        curves = [[float(r["val_mse"]) for r in csv.DictReader(f.open())]
+                  for f in sorted(out.glob(f"{name}_s*/run/losses.csv"))]
+        if not curves:
+            continue
+        cells = []
+        for n in epochs:
+            reached = [min(c[:n]) for c in curves if len(c) >= n]
+            cells.append(_mean_std(reached, 4) + (f" ({len(reached)})" if 0 < len(reached) < len(curves) else ""))
+        lines.append(f"| {name.removeprefix(prefix)} | {len(curves)} | {' | '.join(cells)} |")
+    return "\n".join(lines) + "\n"
+
+
 def curves_plot(out: Path, path: Path) -> Path:
     """Validation MSE per epoch of every finished ``abl_*`` / ``ronin_resnet`` run (one line a seed), log scale:
     whether the curves have flattened at the study's budget."""
@@ -259,6 +278,8 @@ def main() -> None:
     ap.add_argument("--table", action="store_true", help="print the table of every finished variant")
     ap.add_argument("--ablation-table", action="store_true", help="print Table 1's layout of the abl_* variants")
     ap.add_argument("--prefix", default="abl_", help="--ablation-table's rows: abl_ (compact sizes) or paper_")
+    ap.add_argument("--epoch-table", metavar="N,N,...",
+                    help="print the best val MSE within the first N epochs of the --prefix rows (e.g. 5,10,20)")
     ap.add_argument("--curves", metavar="PNG", help="plot the validation MSE per epoch of the abl_* runs")
     args = ap.parse_args()
     from imot.errors import UsageError
@@ -270,6 +291,9 @@ def main() -> None:
         raise SystemExit(f"decoder_study.py: {exc}") from None
     if args.curves:
         print(curves_plot(Path(args.out), Path(args.curves)))
+        return
+    if args.epoch_table:
+        print(epoch_table(Path(args.out), [int(n) for n in args.epoch_table.split(",")], args.prefix), end="")
         return
     if args.table:
         print(table(Path(args.out)), end="")
