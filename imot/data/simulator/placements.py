@@ -8,6 +8,7 @@ screen, z out of the screen.
 - swing: in a hand swinging with the arm (a pendulum about the shoulder at half the step rate);
 - pocket: front trouser pocket, rotating with the thigh at half the step rate;
 - bag: shoulder bag, a pendulum lagging the trunk's motion;
+(the pendulum terms of these three keep fixed phases to the gait: :data:`_PENDULUM_PHASES`)
 - body: strapped to the chest;
 - trolley: lying flat on a pushed trolley, with wheel vibration (narrow-band, 8-30 Hz and under 0.15 x the
   sample rate, scaled by the gait intensity, so zero when stopped).
@@ -24,11 +25,46 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from imot import rotations
-from imot.data.simulator.body import BodyState, axis_quaternion
+from imot.data.simulator.body import PHASE_SPREAD_RAD, BodyState, axis_quaternion
 from imot.rotations import quaternion_rotvec, rotvec_quaternion
 
 #: Wobble amplitude per axis [deg] and whether the placement hangs from the trunk.
 _WOBBLE_DEG = {"handheld": 3.0, "swing": 4.0, "pocket": 2.0, "bag": 5.0, "body": 1.5, "trolley": 0.3}
+
+
+#: Phases [rad] of the two pendulum terms of :meth:`Placement.relative`, relative to the gait phase theta (0 at
+#: mid-stance, pi at heel strike; body.gait_phases), for the placements that hang from the body. The term at the
+#: step rate is locked to the gait, as in real walking: at the phone it is as large as the trunk's own fore-aft
+#: surge, so its phase decides whether the phone's motion reads as forward or backward. Drawn uniformly (as in
+#: simulator version 1), it decided which pocket walks a network trained on the other placements walked
+#: backwards (docs/results/robustness/README.md#leave-one-placement-out-simulated-placementmd-placement_cdfpng).
+#: The term at half the step rate belongs to one side of the body (left or right pocket or hand), a coin toss:
+#: that centre is shifted by pi half the time. Centres:
+#: - pocket (thigh angle, forward > 0): the first and second harmonics of a typical sagittal hip angle over a
+#:   stride (about 25 deg of flexion at heel strike, extension through stance to about -12 deg at 55 % of the
+#:   stride, flexion through swing to about 27 deg at 90 %): 3.29 and 0.85 rad;
+#: - swing and bag (a hand or a bag hanging from the shoulder): pendulums driven by the trunk's fore-aft surge at
+#:   the step rate, above their resonance (g / L < (2 pi cadence)^2), so they swing against the trunk's
+#:   displacement (-sin theta): angle +sin theta, phase 0; the bag's lateral term follows the sway (3 pi / 2).
+#: Each is spread uniformly with the gait phases' standard deviation. Which side the phone is on is not tied to
+#: the walker's own lead-foot draw (the pocket leg's stance and the trunk's sway toward it are not related).
+_PENDULUM_PHASES = {"swing": (0.0, 0.0), "pocket": (3.29, 0.85), "bag": (0.0, 1.5 * np.pi)}
+#: Which of the two terms is at half the step rate (the side of the body).
+_SIDE_TERM = {"swing": 0, "pocket": 0, "bag": 1}
+
+
+def pendulum_phases(name: str, draw: np.ndarray) -> np.ndarray:
+    """The placement's four phases from four uniform draws in [0, 2 pi): locked to the gait where
+    :data:`_PENDULUM_PHASES` says so, else the draws themselves (the trolley's vibration and jolts).
+
+    Made from the same draws as version 1's phases, so every other draw of a recording stays what it was."""
+    if name not in _PENDULUM_PHASES:
+        return draw
+    out = draw.copy()
+    spread = PHASE_SPREAD_RAD * np.sqrt(3.0) * (draw[:2] / np.pi - 1.0)  # uniform, that standard deviation
+    out[:2] = np.asarray(_PENDULUM_PHASES[name]) + spread
+    out[_SIDE_TERM[name]] += np.pi * float(draw[3] < np.pi)  # the side of the body, from an unused draw
+    return out
 
 
 def _frame(x: list[float], y: list[float]) -> np.ndarray:
@@ -144,7 +180,7 @@ def make_placement(name: str, rng: np.random.Generator, rate_hz: float = 200.0) 
         wobble_amp=amp,
         wobble_freq=u(0.05, 0.6, size=(3, 3)),
         wobble_phase=u(0, 2 * np.pi, size=(3, 3)),
-        phase=u(0, 2 * np.pi, size=4),
+        phase=pendulum_phases(name, u(0, 2 * np.pi, size=4)),
         amp=np.asarray(pend, dtype=np.float64),
         # wheel vibration: 8-30 Hz, kept well below Nyquist at low rates (0.1-0.15 x rate at 50 Hz)
         vib_freq=u(min(8.0, 0.1 * rate_hz), min(30.0, 0.15 * rate_hz), size=6),

@@ -23,6 +23,9 @@ from imot.data.simulator.sensors import DeviceModel, measure, sample_device, tru
 
 TROLLEY_HEIGHT_M = 0.95
 BLEND_S = 2.0  # duration of a placement change
+#: Written into every recording's info.json. 2: the pendulum phases of swing, pocket and bag locked to the gait
+#: (placements.pendulum_phases); 1 drew them uniformly (and, before the gait phases were fixed, the trunk's too).
+SIMULATOR_VERSION = 2
 
 
 @dataclass
@@ -155,7 +158,7 @@ def _info(name: str, subject: int, recording: int, cfg: SimConfig, seed: int, su
         "placement_change_blend_s": BLEND_S if len(timeline) > 1 else 0.0,
         "environment": {"kind": env, "half_size_m": list(plan.half_size)},
         "simulator": {
-            "version": 1,
+            "version": SIMULATOR_VERSION,
             "seed": seed,
             "noise": cfg.noise,
             "subject": subj.to_dict(),
