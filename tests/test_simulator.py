@@ -265,11 +265,12 @@ def test_every_walker_is_slowest_at_the_top_of_its_bounce():
     assert max(correlations) < -0.5, np.round(correlations, 2)
 
 
-def test_the_pendulum_placements_move_in_step_with_the_gait():
-    """A pocket's thigh, a swinging hand and a shoulder bag move the phone fore and aft at the step rate with one
-    phase relative to the gait for every walk (the relation that tells forward from backward at the phone), and
-    their half-step term takes both sides of the body. Drawn uniformly, as simulator version 1 did, the step-rate
-    phases scatter (resultant length 0.33-0.39 over these walks instead of above 0.9)."""
+def test_the_pendulum_placements_move_in_step_with_the_gait_when_locked():
+    """With ``pendulum_phases="gait"``, a pocket's thigh, a swinging hand and a shoulder bag move the phone fore
+    and aft at the step rate with one phase relative to the gait for every walk (the relation that tells forward
+    from backward at the phone), and their half-step term takes both sides of the body. Drawn uniformly, the
+    step-rate phases scatter (resultant length 0.33-0.39 over these walks instead of above 0.9): the default,
+    which every committed result used."""
     from imot.data.simulator.body import Walker
     from imot.data.simulator.config import sample_subject
     from imot.data.simulator.placements import make_placement, pendulum_phases
@@ -281,7 +282,7 @@ def test_the_pendulum_placements_move_in_step_with_the_gait():
             rng = np.random.default_rng(k)
             subject = sample_subject(k, seed=5)
             walker = Walker(plan_path(30.0, subject, rng), subject, rng)
-            placement = make_placement(name, rng, 100.0)
+            placement = make_placement(name, rng, 100.0, locked=True)
             t = np.arange(0.0, 30.0, 0.01)
             st = walker.state(t)
             offset, _ = placement.relative(t, st, subject.arm_swing_rad, subject.thigh_swing_rad)
@@ -292,5 +293,9 @@ def test_the_pendulum_placements_move_in_step_with_the_gait():
             sides.append((np.sin(side) if name == "bag" else np.cos(side)) > 0)  # centre or centre + pi
         assert abs(np.mean(np.exp(1j * np.array(phases)))) > 0.9, (name, np.round(phases, 2))
         assert 0 < sum(sides) < 12, name  # left and right both occur
+        free = make_placement(name, np.random.default_rng(11), 100.0)  # the default: the same draws, uniform
+        fixed = make_placement(name, np.random.default_rng(11), 100.0, locked=True)
+        np.testing.assert_array_equal(free.wobble_phase, fixed.wobble_phase)
+        np.testing.assert_array_equal(pendulum_phases(name, free.phase), fixed.phase)
     draw = np.array([0.3, 4.0, 2.0, 5.0])
     np.testing.assert_array_equal(pendulum_phases("trolley", draw), draw)  # vibration and jolts stay free

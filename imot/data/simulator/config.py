@@ -42,8 +42,14 @@ class SimConfig:
     val_fraction: float = 0.15  # of the seen subjects' recordings
     test_seen_fraction: float = 0.25  # of the seen subjects' recordings
     environments: tuple[str, ...] = ("room", "corridor", "hall")
+    #: "uniform": the swing / pocket / bag pendulum phases drawn uniformly per recording (the default, what every
+    #: committed result used); "gait": locked to the gait (placements.pendulum_phases; its docstring says what
+    #: it changes, docs/results/robustness/README.md what it did to leaving a placement out).
+    pendulum_phases: str = "uniform"
 
     def __post_init__(self) -> None:
+        if self.pendulum_phases not in ("uniform", "gait"):
+            raise ValueError(f"pendulum_phases must be 'uniform' or 'gait', got {self.pendulum_phases!r}")
         self.placements = tuple(self.placements)
         self.environments = tuple(self.environments)
         bad = [p for p in self.placements if p not in PLACEMENTS]

@@ -8,7 +8,7 @@ screen, z out of the screen.
 - swing: in a hand swinging with the arm (a pendulum about the shoulder at half the step rate);
 - pocket: front trouser pocket, rotating with the thigh at half the step rate;
 - bag: shoulder bag, a pendulum lagging the trunk's motion;
-(the pendulum terms of these three keep fixed phases to the gait: :data:`_PENDULUM_PHASES`)
+(their pendulum terms' phases: uniform per recording, or locked to the gait, :data:`_PENDULUM_PHASES`)
 - body: strapped to the chest;
 - trolley: lying flat on a pushed trolley, with wheel vibration (narrow-band, 8-30 Hz and under 0.15 x the
   sample rate, scaled by the gait intensity, so zero when stopped).
@@ -35,9 +35,12 @@ _WOBBLE_DEG = {"handheld": 3.0, "swing": 4.0, "pocket": 2.0, "bag": 5.0, "body":
 #: Phases [rad] of the two pendulum terms of :meth:`Placement.relative`, relative to the gait phase theta (0 at
 #: mid-stance, pi at heel strike; body.gait_phases), for the placements that hang from the body. The term at the
 #: step rate is locked to the gait, as in real walking: at the phone it is as large as the trunk's own fore-aft
-#: surge, so its phase decides whether the phone's motion reads as forward or backward. Drawn uniformly (as in
-#: simulator version 1), it decided which pocket walks a network trained on the other placements walked
-#: backwards (docs/results/robustness/README.md#leave-one-placement-out-simulated-placementmd-placement_cdfpng).
+#: surge, so its phase decides whether the phone's motion reads as forward or backward. Drawn uniformly (the
+#: default, ``SimConfig.pendulum_phases="uniform"``), it decided which pocket walks a network trained on the other
+#: placements walked backwards (docs/results/robustness/README.md, leave one placement out).
+#: Not the default because the amplitudes were drawn for uniform phases: locked, the bag's 2-5 degrees against the
+#: trunk's surge (a passive pendulum would swing about 1 degree) reverse the phone's fore-aft motion, and a network
+#: that never saw a bag walks every bag walk backwards (same section).
 #: The term at half the step rate belongs to one side of the body (left or right pocket or hand), a coin toss:
 #: that centre is shifted by pi half the time. Centres:
 #: - pocket (thigh angle, forward > 0): the first and second harmonics of a typical sagittal hip angle over a
@@ -57,7 +60,7 @@ def pendulum_phases(name: str, draw: np.ndarray) -> np.ndarray:
     """The placement's four phases from four uniform draws in [0, 2 pi): locked to the gait where
     :data:`_PENDULUM_PHASES` says so, else the draws themselves (the trolley's vibration and jolts).
 
-    Made from the same draws as version 1's phases, so every other draw of a recording stays what it was."""
+    Made from the same draws as the uniform phases, so every other draw of a recording stays what it was."""
     if name not in _PENDULUM_PHASES:
         return draw
     out = draw.copy()
@@ -138,8 +141,9 @@ class Placement:
         return off, rotations.multiply(self.base_q, rotations.multiply(wob, rotvec_quaternion(tilt)))
 
 
-def make_placement(name: str, rng: np.random.Generator, rate_hz: float = 200.0) -> Placement:
-    """Draw one placement's parameters for a recording (vibration under 0.15 x ``rate_hz``, see sensors)."""
+def make_placement(name: str, rng: np.random.Generator, rate_hz: float = 200.0, locked: bool = False) -> Placement:
+    """Draw one placement's parameters for a recording (vibration under 0.15 x ``rate_hz``, see sensors);
+    ``locked``: the pendulum phases locked to the gait (:func:`pendulum_phases`) instead of uniform."""
     u = rng.uniform
     if name == "handheld":
         beta = np.deg2rad(u(20.0, 45.0))
@@ -173,14 +177,16 @@ def make_placement(name: str, rng: np.random.Generator, rate_hz: float = 200.0) 
         "bag": [np.deg2rad(u(2, 5)), np.deg2rad(u(3, 8)), 0.0, 0.0],
         "trolley": [u(0.3, 0.5), u(0.05, 0.15), np.deg2rad(u(0.1, 0.3)), u(0.0015, 0.003)],
     }.get(name, [0.0, 0.0, 0.0, 0.0])
+    wobble_freq, wobble_phase = u(0.05, 0.6, size=(3, 3)), u(0, 2 * np.pi, size=(3, 3))
+    phases = u(0, 2 * np.pi, size=4)  # in this order: the draws of the uniform phases' simulator
     return Placement(
         name=name,
         base_q=base,
         offset=offset,
         wobble_amp=amp,
-        wobble_freq=u(0.05, 0.6, size=(3, 3)),
-        wobble_phase=u(0, 2 * np.pi, size=(3, 3)),
-        phase=pendulum_phases(name, u(0, 2 * np.pi, size=4)),
+        wobble_freq=wobble_freq,
+        wobble_phase=wobble_phase,
+        phase=pendulum_phases(name, phases) if locked else phases,
         amp=np.asarray(pend, dtype=np.float64),
         # wheel vibration: 8-30 Hz, kept well below Nyquist at low rates (0.1-0.15 x rate at 50 Hz)
         vib_freq=u(min(8.0, 0.1 * rate_hz), min(30.0, 0.15 * rate_hz), size=6),

@@ -23,9 +23,6 @@ from imot.data.simulator.sensors import DeviceModel, measure, sample_device, tru
 
 TROLLEY_HEIGHT_M = 0.95
 BLEND_S = 2.0  # duration of a placement change
-#: Written into every recording's info.json. 2: the pendulum phases of swing, pocket and bag locked to the gait
-#: (placements.pendulum_phases); 1 drew them uniformly (and, before the gait phases were fixed, the trunk's too).
-SIMULATOR_VERSION = 2
 
 
 @dataclass
@@ -158,7 +155,8 @@ def _info(name: str, subject: int, recording: int, cfg: SimConfig, seed: int, su
         "placement_change_blend_s": BLEND_S if len(timeline) > 1 else 0.0,
         "environment": {"kind": env, "half_size_m": list(plan.half_size)},
         "simulator": {
-            "version": SIMULATOR_VERSION,
+            "version": 1,
+            "pendulum_phases": cfg.pendulum_phases,
             "seed": seed,
             "noise": cfg.noise,
             "subject": subj.to_dict(),
@@ -192,8 +190,9 @@ def simulate_recording(config: SimConfig | None = None, subject: int = 0, record
     env = environment or str(rng.choice(list(cfg.environments)))
     plan = plan_path(duration_s, subj, rng, environment=env, trolley=first == "trolley")
     walker = Walker(plan, subj, rng)
-    pl_a = make_placement(first, rng, cfg.rate_hz)
-    pl_b = make_placement(change_to, rng, cfg.rate_hz) if change_to != first else None
+    locked = cfg.pendulum_phases == "gait"
+    pl_a = make_placement(first, rng, cfg.rate_hz, locked)
+    pl_b = make_placement(change_to, rng, cfg.rate_hz, locked) if change_to != first else None
     t_switch = float(rng.uniform(0.35, 0.65) * duration_s) if pl_b is not None else None
     n = int(round(duration_s * cfg.rate_hz))
     rel_t = np.arange(n) / cfg.rate_hz
