@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 
@@ -45,7 +45,7 @@ class SimConfig:
     #: "uniform": the swing / pocket / bag pendulum phases drawn uniformly per recording (the default, what every
     #: committed result used); "gait": locked to the gait (placements.pendulum_phases; its docstring says what
     #: it changes, docs/results/robustness/README.md what it did to leaving a placement out).
-    pendulum_phases: str = "uniform"
+    pendulum_phases: Literal["uniform", "gait"] = "uniform"
 
     def __post_init__(self) -> None:
         if self.pendulum_phases not in ("uniform", "gait"):

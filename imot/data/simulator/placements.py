@@ -8,10 +8,11 @@ screen, z out of the screen.
 - swing: in a hand swinging with the arm (a pendulum about the shoulder at half the step rate);
 - pocket: front trouser pocket, rotating with the thigh at half the step rate;
 - bag: shoulder bag, a pendulum lagging the trunk's motion;
-(their pendulum terms' phases: uniform per recording, or locked to the gait, :data:`_PENDULUM_PHASES`)
 - body: strapped to the chest;
 - trolley: lying flat on a pushed trolley, with wheel vibration (narrow-band, 8-30 Hz and under 0.15 x the
   sample rate, scaled by the gait intensity, so zero when stopped).
+The pendulum terms of swing, pocket and bag have phases drawn uniformly per recording, or locked to the gait
+(:data:`_PENDULUM_PHASES`, ``SimConfig.pendulum_phases``).
 Each placement has its own slow wobble (a rotation about the device's own origin, so a still walker still reads
 exactly g). A placement change mid-recording blends offsets and orientations over two seconds with a C2
 smoothstep (quintic), so the motion stays twice differentiable.
@@ -48,7 +49,7 @@ _WOBBLE_DEG = {"handheld": 3.0, "swing": 4.0, "pocket": 2.0, "bag": 5.0, "body":
 #:   stride, flexion through swing to about 27 deg at 90 %): 3.29 and 0.85 rad;
 #: - swing and bag (a hand or a bag hanging from the shoulder): pendulums driven by the trunk's fore-aft surge at
 #:   the step rate, above their resonance (g / L < (2 pi cadence)^2), so they swing against the trunk's
-#:   displacement (-sin theta): angle +sin theta, phase 0; the bag's lateral term follows the sway (3 pi / 2).
+#:   displacement (-sin theta): angle +sin theta, phase 0; the bag's lateral term swings against the sway (3 pi / 2).
 #: Each is spread uniformly with the gait phases' standard deviation. Which side the phone is on is not tied to
 #: the walker's own lead-foot draw (the pocket leg's stance and the trunk's sway toward it are not related).
 _PENDULUM_PHASES = {"swing": (0.0, 0.0), "pocket": (3.29, 0.85), "bag": (0.0, 1.5 * np.pi)}
@@ -178,7 +179,7 @@ def make_placement(name: str, rng: np.random.Generator, rate_hz: float = 200.0, 
         "trolley": [u(0.3, 0.5), u(0.05, 0.15), np.deg2rad(u(0.1, 0.3)), u(0.0015, 0.003)],
     }.get(name, [0.0, 0.0, 0.0, 0.0])
     wobble_freq, wobble_phase = u(0.05, 0.6, size=(3, 3)), u(0, 2 * np.pi, size=(3, 3))
-    phases = u(0, 2 * np.pi, size=4)  # in this order: the draws of the uniform phases' simulator
+    phases = u(0, 2 * np.pi, size=4)  # drawn whatever ``locked`` says, so no other draw depends on it
     return Placement(
         name=name,
         base_q=base,
