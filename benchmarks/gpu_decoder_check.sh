@@ -10,10 +10,10 @@
 #   # smoke test on a CPU (seconds of training, same code path):
 #   DEVICE=cpu B=0.05 VARIANTS=abl_i OXIOD=../shared/data/oxiod OUT=/tmp/gpu_smoke bash benchmarks/gpu_decoder_check.sh
 #
-# Runs go side by side (one process each; the GPU is far from busy with one of these networks at batch 128), each
-# for B minutes of wall-clock training, then validation and test ATE. What comes back is small: each run's row.json
-# (the table's figures and the decoder statistics) and losses.csv under $OUT/rows, and the table in $OUT/table.md;
-# the checkpoints stay on the machine. The CPU results in docs/results/decoder_study stay the reference.
+# Runs go side by side (one process and one data cache each; the GPU is far from busy with one of these networks
+# at batch 128), each for B minutes of wall-clock training, then validation and test ATE. What comes back is small:
+# each run's row.json (the table's figures and the decoder statistics) and losses.csv under $OUT/rows, and the
+# table in $OUT/table.md; the checkpoints stay on the machine. The CPU results in docs/results/decoder_study stay the reference.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 
@@ -36,7 +36,7 @@ mkdir -p "$OUT/rows" "$WORK"
 pids=()
 for v in $VARIANTS; do
   "$PY" benchmarks/decoder_study.py --out "$WORK" --root "$OXIOD" --budget "$B" --test --seed "$SEED" \
-      --device "$DEVICE" --threads 2 --cache-dir "$WORK/cache" --variants "$v" > "$OUT/$v.log" 2>&1 &
+      --device "$DEVICE" --threads 2 --cache-dir "$WORK/cache_$v" --variants "$v" > "$OUT/$v.log" 2>&1 &
   pids+=($!)
 done
 status=0
