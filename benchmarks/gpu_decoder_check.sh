@@ -12,8 +12,8 @@
 #
 # Runs go side by side (one process and one data cache each; the GPU is far from busy with one of these networks
 # at batch 128), each for B minutes of wall-clock training, then validation and test ATE. What comes back is small:
-# each run's row.json (the table's figures and the decoder statistics) and losses.csv under $OUT/rows, and the
-# table in $OUT/table.md; the checkpoints stay on the machine. The CPU results in docs/results/decoder_study stay the reference.
+# $OUT/rows.json (every run's row: the table's figures, the decoder statistics and the loss curve), $OUT/table.md
+# and $OUT/logs.txt; the checkpoints stay on the machine. The CPU results in docs/results/decoder_study stay the reference.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 
@@ -32,25 +32,31 @@ if [[ ! -d "$OXIOD" ]]; then
   exit 2
 fi
 [[ "$DEVICE" == cuda* ]] && nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
-mkdir -p "$OUT/rows" "$WORK"
+mkdir -p "$OUT" "$WORK"
 pids=()
 for v in $VARIANTS; do
   "$PY" benchmarks/decoder_study.py --out "$WORK" --root "$OXIOD" --budget "$B" --test --seed "$SEED" \
-      --device "$DEVICE" --threads 2 --cache-dir "$WORK/cache_$v" --variants "$v" > "$OUT/$v.log" 2>&1 &
+      --device "$DEVICE" --threads 2 --cache-dir "$WORK/cache_$v" --variants "$v" > "$WORK/$v.log" 2>&1 &
   pids+=($!)
 done
 status=0
 for p in "${pids[@]}"; do wait "$p" || status=1; done
-for d in "$WORK"/*_s"$SEED"; do
-  [[ -f "$d/row.json" ]] || continue
-  name=$(basename "$d")
-  cp "$d/row.json" "$OUT/rows/$name.json"
-  cp "$d/run/losses.csv" "$OUT/rows/$name.losses.csv"
-done
+# at most 8 files come back from a lent machine: the rows (with their loss curves) in one file, the logs in one
+"$PY" - "$WORK" "$OUT/rows.json" <<'PYEOF'
+import csv, json, sys
+from pathlib import Path
+rows = []
+for f in sorted(Path(sys.argv[1]).glob("*/row.json")):
+    row = json.loads(f.read_text())
+    row["losses"] = list(csv.DictReader((f.parent / "run" / "losses.csv").open()))
+    rows.append(row)
+Path(sys.argv[2]).write_text(json.dumps(rows, indent=1))
+PYEOF
+for v in $VARIANTS; do echo "== $v"; cat "$WORK/$v.log"; done > "$OUT/logs.txt"
 {
   "$PY" benchmarks/decoder_study.py --out "$WORK" --ablation-table --prefix paper_
   "$PY" benchmarks/decoder_study.py --out "$WORK" --ablation-table --prefix abl_
 } > "$OUT/table.md"
 cat "$OUT/table.md"
-tail -n 2 "$OUT"/*.log
+tail -n 2 "$WORK"/*.log
 exit $status
