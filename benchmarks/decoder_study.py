@@ -78,6 +78,11 @@ VARIANTS["aug_ronin_resnet"] = ("ronin_resnet", None, SENSOR_AUG)
 VARIANTS["dev_i"] = ("imot", "i", COMPACT_SIZES + RECIPE + ["data.reader_options.orientation=device"])
 
 
+def ablation_names(prefix: str = "abl_") -> list[str]:
+    """The ablation's rows in Table 1's order (``abl_``: compact sizes, ``paper_``: the paper's), then ResNet18."""
+    return [f"{prefix}{c}" for c in ABLATION_CONFIGS] + ["ronin_resnet"]
+
+
 def parse_variant(name: str) -> tuple[str, str | None, list[str]]:
     """A name of :data:`VARIANTS`, or ``NAME=MODEL:PRESET:k=v,k=v`` for a one-off variant."""
     if name in VARIANTS:
@@ -186,7 +191,7 @@ def ablation_table(out: Path, prefix: str = "abl_") -> str:
     from imot.models.registry import build_model
 
     rows = [json.loads(f.read_text()) for f in sorted(out.glob("*/row.json"))]
-    names = [f"{prefix}{c}" for c in ABLATION_CONFIGS] + ["ronin_resnet"]
+    names = ablation_names(prefix)
     lines = ["| config | PSD | ASC | APE | Particles | DSM | params [M] | seeds | epochs | windows/s | best val MSE "
              "| val ATE [m] | test ATE [m] |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for name in names:
@@ -214,7 +219,7 @@ def ablation_table(out: Path, prefix: str = "abl_") -> str:
 def epoch_table(out: Path, epochs: list[int], prefix: str = "abl_") -> str:
     """Best validation MSE within each run's first N epochs, mean ± std over seeds: whether a configuration learns
     more per window (at equal epochs) or only costs more per window (at equal CPU time)."""
-    names = [f"{prefix}{c}" for c in ABLATION_CONFIGS] + ["ronin_resnet"]
+    names = ablation_names(prefix)
     head = " | ".join(f"first {n} epochs" for n in epochs)
     lines = [f"| config | seeds | {head} |", "|---|---|" + "---|" * len(epochs)]
     for name in names:
@@ -238,7 +243,7 @@ def curves_plot(out: Path, path: Path) -> Path:
     from imot.report.plots import method_colors
 
     runs = sorted(f.parent for f in out.glob("*/run/losses.csv"))
-    names = [f"abl_{c}" for c in ABLATION_CONFIGS] + ["ronin_resnet"]
+    names = ablation_names()
     colors = method_colors(names)
     fig = Figure(figsize=(7, 4.2))
     ax = fig.add_subplot()
@@ -277,7 +282,8 @@ def main() -> None:
     ap.add_argument("--test", action="store_true", help="also evaluate on lists/oxiod/test_unseen.txt")
     ap.add_argument("--table", action="store_true", help="print the table of every finished variant")
     ap.add_argument("--ablation-table", action="store_true", help="print Table 1's layout of the abl_* variants")
-    ap.add_argument("--prefix", default="abl_", help="--ablation-table's rows: abl_ (compact sizes) or paper_")
+    ap.add_argument("--prefix", default="abl_",
+                    help="rows of --ablation-table / --epoch-table: abl_ (compact sizes) or paper_")
     ap.add_argument("--epoch-table", metavar="N,N,...",
                     help="print the best val MSE within the first N epochs of the --prefix rows (e.g. 5,10,20)")
     ap.add_argument("--curves", metavar="PNG", help="plot the validation MSE per epoch of the abl_* runs")

@@ -186,6 +186,12 @@ def test_cli_writes_dataset(tmp_path, capsys):
     seq = read_sequence(tmp_path / "s000_1", format="ronin")
     assert seq.rate_hz == pytest.approx(100.0) and seq.n_samples == 600
     assert json.loads((tmp_path / "s000_1" / "info.json").read_text())["placement"] == "trolley"
+    assert cli_main(["simulate", "--out", str(tmp_path / "locked"), "--subjects", "1", "--minutes-per-subject", "0.1",
+                     "--placements", "pocket", "--pendulum-phases", "gait"]) == 0
+    info = json.loads((tmp_path / "locked" / "s000_1" / "info.json").read_text())
+    assert info["simulator"]["pendulum_phases"] == "gait"
+    with pytest.raises(ValueError, match="pendulum_phases must be 'uniform' or 'gait'"):
+        SimConfig(pendulum_phases="locked")
     assert cli_main(["simulate", "--out", str(tmp_path), "--rate", "10"]) == 2
     (tmp_path / "file").write_text("x")
     assert cli_main(["simulate", "--out", str(tmp_path / "file"), "--subjects", "1"]) == 2  # refused as an argument

@@ -90,6 +90,12 @@ def _trusted(field: np.ndarray, norm_ref: float, dip_ref: float, cfg: MagneticHe
     )
 
 
+def _hold(error: np.ndarray, trusted: np.ndarray, before: float = 0.0) -> np.ndarray:
+    """``error`` where trusted, else the last trusted error (``before`` until the first trusted sample)."""
+    last = np.maximum.accumulate(np.where(trusted, np.arange(error.size), -1))
+    return np.where(last >= 0, error[np.maximum(last, 0)], before)
+
+
 def _low_pass(cfg: MagneticHeading, rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
     """(b, a) of the critically damped type-2 loop C(s) = (2 w s + w^2) / (s^2 + 2 w s + w^2), w = 1 / tau."""
     w = 1.0 / cfg.tau_s
@@ -108,8 +114,7 @@ def magnetic_heading(
     trusted = _trusted(field, float(np.linalg.norm(field[:n_ref], axis=1).mean()),
                        float(_dip_deg(field[:n_ref]).mean()), cfg)
     trusted[:n_ref] = True
-    held = error[np.maximum.accumulate(np.where(trusted, np.arange(error.size), 0))]
-    return rotations.multiply(rotations.yaw_quaternion(lfilter(*_low_pass(cfg, rate_hz), held)), ori)
+    return rotations.multiply(rotations.yaw_quaternion(lfilter(*_low_pass(cfg, rate_hz), _hold(error, trusted))), ori)
 
 
 def correct_heading(
@@ -223,8 +228,7 @@ class HeadingTracker:
         trusted = _trusted(field, ref["norm"], ref["dip"], self.cfg)
         if first:
             trusted[: ref["n_ref"]] = True
-        last = np.maximum.accumulate(np.where(trusted, np.arange(error.size), -1))
-        held = np.where(last >= 0, error[np.maximum(last, 0)], ref["last_error"])
+        held = _hold(error, trusted, ref["last_error"])
         correction, ref["zi"] = lfilter(ref["b"], ref["a"], held, zi=ref["zi"])
         ref["last_heading"], ref["last_error"] = float(heading[-1]), float(held[-1])
         return rotations.multiply(rotations.yaw_quaternion(correction), fused)
