@@ -96,9 +96,6 @@ def parse_variant(name: str) -> tuple[str, str | None, list[str]]:
 
 def run_variant(name: str, args: argparse.Namespace) -> dict:
     from imot.config import DataConfig
-    from imot.data.registry import read_sequence
-    from imot.data.splits import resolve_split
-    from imot.evaluation.evaluate import evaluate_model
     from imot.training.config import resolve_run_config
     from imot.training.diagnose import diagnose_run
     from imot.training.engine import train
@@ -110,7 +107,7 @@ def run_variant(name: str, args: argparse.Namespace) -> dict:
     if row_file.exists():
         row = json.loads(row_file.read_text())
         if not args.test or math.isfinite(row.get("test_ate", math.nan)):
-            return row
+            return add_turn_averaged(row, folder, args)
     lists = Path(args.lists)
     data = DataConfig(format="oxiod", root=args.root, train_list=str(lists / "train.txt"),
                       val_list=str(lists / "val.txt"), cache_dir=args.cache_dir)
@@ -126,14 +123,10 @@ def run_variant(name: str, args: argparse.Namespace) -> dict:
         train(cfg, run, resume=(run / "config.json").exists())
     summary = json.loads(summary_file.read_text())
 
-    def mean_ate(list_file: str, out: Path) -> float:
-        seqs = [read_sequence(p, format="oxiod") for p in resolve_split(args.root, list_file)]
-        ev = evaluate_model(run, seqs, out, dataset="oxiod", test_list=list_file, plots=False, device=args.device)
-        return float(ev["mean"]["ate"])
-
-    val_ate = mean_ate(data.val_list, folder / "eval_val")
+    val_ate = mean_ate(run, args.root, data.val_list, folder / "eval_val", args.device)
     # the test list only for the final comparison; no choice is made on these numbers
-    test_ate = mean_ate(str(lists / "test_unseen.txt"), folder / "eval_test") if args.test else math.nan
+    test_ate = (mean_ate(run, args.root, str(lists / "test_unseen.txt"), folder / "eval_test", args.device)
+                if args.test else math.nan)
     diag = diagnose_run(run, batches=10)
     rows = list(csv.DictReader((run / "losses.csv").open()))
     row = {
@@ -146,6 +139,33 @@ def run_variant(name: str, args: argparse.Namespace) -> dict:
         "diagnostics": diag["statistics"], "grad_norms": diag["grad_norms"],
     }
     row_file.write_text(json.dumps(row, indent=2))
+    return add_turn_averaged(row, folder, args)
+
+
+def mean_ate(run: Path, root: str, list_file: str, out: Path, device: str, tta_rotations: int = 1) -> float:
+    from imot.data.registry import read_sequence
+    from imot.data.splits import resolve_split
+    from imot.evaluation.evaluate import evaluate_model
+
+    seqs = [read_sequence(p, format="oxiod") for p in resolve_split(root, list_file)]
+    ev = evaluate_model(run, seqs, out, dataset="oxiod", test_list=list_file, plots=False, device=device,
+                        tta_rotations=tta_rotations)
+    return float(ev["mean"]["ate"])
+
+
+def add_turn_averaged(row: dict, folder: Path, args: argparse.Namespace) -> dict:
+    """With ``--tta-rotations K`` > 1, the row's validation (and, with ``--test``, test) ATE of the same
+    checkpoint averaged over K turns about gravity (``val_ate_kK``, ``test_ate_kK``), added to row.json once."""
+    k = args.tta_rotations
+    lists = Path(args.lists)
+    todo = [("val", lists / "val.txt")] + ([("test", lists / "test_unseen.txt")] if args.test else [])
+    todo = [(split, f) for split, f in todo if f"{split}_ate_k{k}" not in row]
+    if k <= 1 or not todo:
+        return row
+    for split, list_file in todo:
+        row[f"{split}_ate_k{k}"] = mean_ate(folder / "run", args.root, str(list_file), folder / f"eval_{split}_k{k}",
+                                            args.device, k)
+    (folder / "row.json").write_text(json.dumps(row, indent=2))
     return row
 
 
@@ -192,8 +212,11 @@ def ablation_table(out: Path, prefix: str = "abl_") -> str:
 
     rows = [json.loads(f.read_text()) for f in sorted(out.glob("*/row.json"))]
     names = ablation_names(prefix)
+    turns = sorted({int(k.rsplit("_k", 1)[1]) for r in rows for k in r if k.startswith("test_ate_k")})
+    extra = "".join(f" val ATE, {k} turns [m] | test ATE, {k} turns [m] |" for k in turns)
     lines = ["| config | PSD | ASC | APE | Particles | DSM | params [M] | seeds | epochs | windows/s | best val MSE "
-             "| val ATE [m] | test ATE [m] |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| val ATE [m] | test ATE [m] |" + extra, "|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+             + "---|---|" * len(turns)]
     for name in names:
         rs = [r for r in rows if r["variant"] == name]
         if not rs:
@@ -212,6 +235,8 @@ def ablation_table(out: Path, prefix: str = "abl_") -> str:
             f"| {_mean_std([r['windows_per_s'] for r in rs], 0)} | {_mean_std([r['best_val_mse'] for r in rs], 4)} "
             f"| {_mean_std([r['val_ate'] for r in rs], 2)} "
             f"| {_mean_std([r.get('test_ate', math.nan) for r in rs], 2)} |"
+            + "".join(f" {_mean_std([r.get(f'{s}_ate_k{k}', math.nan) for r in rs], 2)} |"
+                      for k in turns for s in ("val", "test"))
         )
     return "\n".join(lines) + "\n"
 
@@ -280,6 +305,8 @@ def main() -> None:
     ap.add_argument("--device", default="cpu", help="cpu (default; CPU-time budgets), cuda (wall-clock budgets)")
     ap.add_argument("--cache-dir", default=".imot_cache")
     ap.add_argument("--test", action="store_true", help="also evaluate on lists/oxiod/test_unseen.txt")
+    ap.add_argument("--tta-rotations", type=int, default=1, metavar="K",
+                    help="also score each run's checkpoint averaged over K turns about gravity (adds columns)")
     ap.add_argument("--table", action="store_true", help="print the table of every finished variant")
     ap.add_argument("--ablation-table", action="store_true", help="print Table 1's layout of the abl_* variants")
     ap.add_argument("--prefix", default="abl_",
