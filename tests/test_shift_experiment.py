@@ -74,6 +74,23 @@ def test_placement_kind_end_to_end(tmp_path, capsys):
     assert {w["placement"] for w in walks if w["name"] in names} == {"handheld", "swing", "pocket", "body", "trolley"}
 
 
+def test_the_leave_one_out_walks_take_the_simulators_pendulum_phases(tmp_path):
+    from imot.data.errors import DataError
+    from imot.experiments.shift import simulate_walks
+
+    walks = simulate_walks(tmp_path / "gait", 2, 0.05, 100.0, 0)  # the simulator's default: locked to the gait
+    info = json.loads((tmp_path / "gait" / walks[0]["name"] / "info.json").read_text())
+    assert info["simulator"]["pendulum_phases"] == "gait"
+    assert json.loads((tmp_path / "gait" / "walks.json").read_text())["settings"]["pendulum_phases"] == "gait"
+    with pytest.raises(DataError, match="other settings"):  # a folder of locked walks is not reused as uniform
+        simulate_walks(tmp_path / "gait", 2, 0.05, 100.0, 0, pendulum_phases="uniform")
+    simulate_walks(tmp_path / "uniform", 2, 0.05, 100.0, 0, pendulum_phases="uniform")
+    # uniform's index is what every folder made before the option holds, so those are reused for it alone
+    assert "pendulum_phases" not in json.loads((tmp_path / "uniform" / "walks.json").read_text())["settings"]
+    with pytest.raises(DataError, match="other settings"):
+        simulate_walks(tmp_path / "uniform", 2, 0.05, 100.0, 0)
+
+
 def _run_and_root(tmp_path: Path) -> tuple[Path, Path]:
     root = tmp_path / "data"
     for i in range(2):

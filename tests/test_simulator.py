@@ -7,7 +7,14 @@ from imot import rotations
 from imot.cli import main as cli_main
 from imot.data import global_features, read_sequence
 from imot.data.sequence import GRAVITY
-from imot.data.simulator import PLACEMENTS, SimConfig, assign_splits, simulate_dataset, simulate_recording
+from imot.data.simulator import (
+    PLACEMENTS,
+    SimConfig,
+    assign_placements,
+    assign_splits,
+    simulate_dataset,
+    simulate_recording,
+)
 from imot.rotations import quaternion_rotvec
 
 IDEAL = SimConfig(noise=False, seed=3)
@@ -178,6 +185,33 @@ def test_splits_hold_disjoint_subjects_for_larger_sets():
     assert sp == assign_splits(SimConfig(subjects=12, recordings_per_subject=4, seed=0))
 
 
+def test_a_balanced_placement_plan_gives_every_split_every_placement_it_has_room_for(tmp_path):
+    cfg = SimConfig(subjects=10, minutes_per_subject=0.1, recordings_per_subject=2, rate_hz=100.0, seed=3,
+                    placement_plan="balanced")
+    splits = assign_splits(cfg)
+    first = assign_placements(cfg, splits)
+    assert sorted(first) == sorted(sum(splits.values(), []))
+    for names in splits.values():
+        counts = [[first[n] for n in names].count(p) for p in PLACEMENTS]
+        assert max(counts) - min(counts) <= 1  # in turn: min(n, 6) placements, none twice more often than another
+    assert len(splits["train"]) >= len(PLACEMENTS) and min([first[n] for n in splits["train"]].count(p)
+                                                           for p in PLACEMENTS) >= 1
+    random = SimConfig(subjects=10, minutes_per_subject=0.1, recordings_per_subject=2, rate_hz=100.0, seed=3)
+    assert assign_placements(random, assign_splits(random)) == {}
+    drawn = {simulate_recording(random, int(n[1:4]), int(n[-1])).placements[0]["placement"]
+             for n in assign_splits(random)["train"]}
+    assert len(drawn) < len(PLACEMENTS)  # the random draw of this seed trains on no swinging hand
+    assert cli_main(["simulate", "--out", str(tmp_path), "--subjects", "10", "--minutes-per-subject", "0.1",
+                     "--recordings-per-subject", "2", "--rate", "100", "--seed", "3",
+                     "--placement-plan", "balanced"]) == 0
+    for name, placement in first.items():
+        info = json.loads((tmp_path / name / "info.json").read_text())
+        assert info["placement_timeline"][0]["placement"] == placement
+        assert info["simulator"]["placement_plan"] == "balanced"
+    with pytest.raises(ValueError, match="placement_plan must be 'random' or 'balanced'"):
+        SimConfig(placement_plan="cycle")
+
+
 def test_cli_writes_dataset(tmp_path, capsys):
     rc = cli_main(["simulate", "--out", str(tmp_path), "--subjects", "2", "--minutes-per-subject", "0.2",
                    "--recordings-per-subject", "2", "--rate", "100", "--placements", "trolley", "--no-noise"])
@@ -185,11 +219,13 @@ def test_cli_writes_dataset(tmp_path, capsys):
     assert "wrote 4 recordings" in capsys.readouterr().out
     seq = read_sequence(tmp_path / "s000_1", format="ronin")
     assert seq.rate_hz == pytest.approx(100.0) and seq.n_samples == 600
-    assert json.loads((tmp_path / "s000_1" / "info.json").read_text())["placement"] == "trolley"
-    assert cli_main(["simulate", "--out", str(tmp_path / "locked"), "--subjects", "1", "--minutes-per-subject", "0.1",
-                     "--placements", "pocket", "--pendulum-phases", "gait"]) == 0
-    info = json.loads((tmp_path / "locked" / "s000_1" / "info.json").read_text())
-    assert info["simulator"]["pendulum_phases"] == "gait"
+    info = json.loads((tmp_path / "s000_1" / "info.json").read_text())
+    assert info["placement"] == "trolley"
+    assert (info["simulator"]["pendulum_phases"], info["simulator"]["version"]) == ("gait", 3)  # the default
+    assert cli_main(["simulate", "--out", str(tmp_path / "v1"), "--subjects", "1", "--minutes-per-subject", "0.1",
+                     "--placements", "pocket", "--pendulum-phases", "uniform"]) == 0
+    info = json.loads((tmp_path / "v1" / "s000_1" / "info.json").read_text())
+    assert (info["simulator"]["pendulum_phases"], info["simulator"]["version"]) == ("uniform", 1)
     with pytest.raises(ValueError, match="pendulum_phases must be 'uniform' or 'gait'"):
         SimConfig(pendulum_phases="locked")
     assert cli_main(["simulate", "--out", str(tmp_path), "--rate", "10"]) == 2
@@ -274,9 +310,9 @@ def test_every_walker_is_slowest_at_the_top_of_its_bounce():
 def test_the_pendulum_placements_move_in_step_with_the_gait_when_locked():
     """With ``pendulum_phases="gait"``, a pocket's thigh, a swinging hand and a shoulder bag move the phone fore
     and aft at the step rate with one phase relative to the gait for every walk (the relation that tells forward
-    from backward at the phone), and their half-step term takes both sides of the body. Drawn uniformly, the
-    step-rate phases scatter (resultant length 0.33-0.39 over these walks instead of above 0.9): the default,
-    which every committed result used."""
+    from backward at the phone), and their half-step term takes both sides of the body: the default since the
+    simulator's version 3. Drawn uniformly (version 1), the step-rate phases scatter (resultant length 0.33-0.39
+    over these walks instead of above 0.9)."""
     from imot.data.simulator.body import Walker
     from imot.data.simulator.config import sample_subject
     from imot.data.simulator.placements import make_placement, pendulum_phases
@@ -299,9 +335,40 @@ def test_the_pendulum_placements_move_in_step_with_the_gait_when_locked():
             sides.append((np.sin(side) if name == "bag" else np.cos(side)) > 0)  # centre or centre + pi
         assert abs(np.mean(np.exp(1j * np.array(phases)))) > 0.9, (name, np.round(phases, 2))
         assert 0 < sum(sides) < 12, name  # left and right both occur
-        free = make_placement(name, np.random.default_rng(11), 100.0)  # the default: the same draws, uniform
+        free = make_placement(name, np.random.default_rng(11), 100.0)  # version 1: the same draws, uniform
         fixed = make_placement(name, np.random.default_rng(11), 100.0, locked=True)
         np.testing.assert_array_equal(free.wobble_phase, fixed.wobble_phase)
         np.testing.assert_array_equal(pendulum_phases(name, free.phase), fixed.phase)
     draw = np.array([0.3, 4.0, 2.0, 5.0])
     np.testing.assert_array_equal(pendulum_phases("trolley", draw), draw)  # vibration and jolts stay free
+
+
+def test_a_locked_bag_stays_nearly_still_in_space_fore_and_aft():
+    """A shoulder bag is a pendulum driven above its resonance by the trunk's surge: locked to the gait it swings
+    against the surge by about as much (placements.BAG_LOCKED_DEG), so the phone moves fore and aft at the step
+    rate by less than the trunk does. The uniform draw's 2-5 degrees moved it two to four times as far."""
+    from imot.data.simulator.body import Walker
+    from imot.data.simulator.config import sample_subject
+    from imot.data.simulator.placements import make_placement
+    from imot.data.simulator.planner import plan_path
+
+    def step_rate_fore_aft(locked: bool, k: int) -> tuple[float, float]:
+        rng = np.random.default_rng(k)
+        subject = sample_subject(k, seed=5)
+        walker = Walker(plan_path(30.0, subject, rng), subject, rng)
+        placement = make_placement("bag", rng, 100.0, locked=locked)
+        t = np.arange(0.0, 30.0, 0.01)
+        st = walker.state(t)
+        offset, _ = placement.relative(t, st, subject.arm_swing_rad, subject.thigh_swing_rad)
+        ahead = np.stack([np.cos(st.heading), np.sin(st.heading)], axis=1)
+        trunk = np.sum((st.pos[:, :2] - st.path_xy) * ahead, axis=1)
+        phone = trunk + np.sum(rotations.rotate(st.q, offset)[:, :2] * ahead, axis=1)
+        walking = st.gait > 0.5
+        e = np.exp(-1j * st.theta[walking])
+        return tuple(abs(np.mean((x[walking] - x[walking].mean()) * e)) for x in (trunk, phone))
+
+    for k in range(8):
+        trunk, phone = step_rate_fore_aft(True, k)
+        assert phone < 0.8 * trunk, (k, trunk, phone)
+        trunk, phone = step_rate_fore_aft(False, k)
+        assert phone > 1.5 * trunk, (k, trunk, phone)

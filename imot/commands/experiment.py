@@ -80,6 +80,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="shift placement/subject: simulated walkers (default 6)")
     p.add_argument("--minutes", type=_args.positive_float, default=1.0,
                    help="shift placement/subject: minutes of each simulated walk (default 1)")
+    p.add_argument("--pendulum-phases", choices=("uniform", "gait"), default="gait",
+                   help="shift placement/subject: the simulator's swing / pocket / bag pendulum phases (imot simulate)")
     p.add_argument("--folds", nargs="+", default=None,
                    help="shift placement/subject: which placements or subject numbers to leave out (default all)")
     p.add_argument("--no-eval-plots", action="store_true", help="skip per-sequence plots in evaluation folders")
@@ -277,7 +279,7 @@ def _shift(args: argparse.Namespace, settings: object) -> int:
     s = ShiftSettings(kind=args.kind, out=args.out, methods=list(args.methods or DEFAULT_METHODS), runs=runs,
                       dataset=args.dataset or "", root=args.root, lists=dict(settings.lists),
                       subjects=args.subjects, minutes=args.minutes, rate_hz=args.rate or 100.0,
-                      folds=args.folds, base=settings)
+                      pendulum_phases=args.pendulum_phases, folds=args.folds, base=settings)
     try:
         return run_shift(s)
     except KeyboardInterrupt:

@@ -33,8 +33,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=_args.seed, default=d.seed, help=f"0 .. {_args.SEED_MAX}")
     p.add_argument("--no-noise", action="store_true", help="ideal sensors (no noise, bias, scale or drift)")
     p.add_argument("--pendulum-phases", choices=("uniform", "gait"), default=d.pendulum_phases,
-                   help="swing / pocket / bag pendulum phases: drawn uniformly per recording (default) or locked "
-                        "to the gait (docs/results/robustness/README.md, leave one placement out)")
+                   help="swing / pocket / bag pendulum phases: locked to the gait (default) or drawn uniformly per "
+                        "recording, as the simulator's version 1 did (docs/results/robustness/README.md)")
+    p.add_argument("--placement-plan", choices=("random", "balanced"), default=d.placement_plan,
+                   help="each recording's placement drawn at random (default) or taken in turn within each split, "
+                        "so every split with enough recordings holds every placement")
     p.set_defaults(func=run)
 
 
@@ -43,7 +46,8 @@ def run(args: argparse.Namespace) -> int:
         cfg = SimConfig(subjects=args.subjects, minutes_per_subject=args.minutes_per_subject,
                         recordings_per_subject=args.recordings_per_subject, rate_hz=args.rate,
                         placements=tuple(args.placements), placement_change_prob=args.change_prob,
-                        noise=not args.no_noise, seed=args.seed, pendulum_phases=args.pendulum_phases)
+                        noise=not args.no_noise, seed=args.seed, pendulum_phases=args.pendulum_phases,
+                        placement_plan=args.placement_plan)
     from imot.fileio import check_output_dir
 
     check_output_dir(args.out, option="--out")

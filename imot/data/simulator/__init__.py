@@ -6,7 +6,7 @@ derivatives, then phone-grade sensor errors) -> :mod:`writer` (RoNIN folders) an
 """
 
 from imot.data.simulator.config import PLACEMENTS, SimConfig, Subject, sample_subject
-from imot.data.simulator.dataset import assign_splits, simulate_dataset
+from imot.data.simulator.dataset import assign_placements, assign_splits, simulate_dataset
 from imot.data.simulator.recording import Recording, sequence_name, simulate_recording, simulate_sequence
 from imot.data.simulator.writer import write_ronin
 
@@ -15,6 +15,7 @@ __all__ = [
     "Recording",
     "SimConfig",
     "Subject",
+    "assign_placements",
     "assign_splits",
     "sample_subject",
     "sequence_name",

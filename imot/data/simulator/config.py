@@ -42,14 +42,23 @@ class SimConfig:
     val_fraction: float = 0.15  # of the seen subjects' recordings
     test_seen_fraction: float = 0.25  # of the seen subjects' recordings
     environments: tuple[str, ...] = ("room", "corridor", "hall")
-    #: "uniform": the swing / pocket / bag pendulum phases drawn uniformly per recording (the default, what every
-    #: committed result used); "gait": locked to the gait (placements.pendulum_phases; its docstring says what
-    #: it changes, docs/results/robustness/README.md what it did to leaving a placement out).
-    pendulum_phases: Literal["uniform", "gait"] = "uniform"
+    #: "gait" (the default since the simulator's version 3): the swing / pocket / bag pendulums move in step with
+    #: the gait, the bag at a passive pendulum's amplitude (placements.pendulum_phases, BAG_LOCKED_DEG);
+    #: "uniform": their phases drawn uniformly per recording, version 1's draw, which the simulated results
+    #: committed before version 3 used (docs/results/README.md says which). Same random draws either way.
+    #: (Version 2, the default at commit 16c0f5c only, locked the phases at version 1's bag amplitudes.)
+    pendulum_phases: Literal["uniform", "gait"] = "gait"
+    #: "random": every recording's (first) placement drawn from ``placements`` (the default, what every committed
+    #: result but the demo used); "balanced": each split's recordings take the placements in turn
+    #: (dataset.assign_placements), so a split with at least as many recordings as placements holds every one,
+    #: and an unseen-subject test does not also test a placement no training walk had.
+    placement_plan: Literal["random", "balanced"] = "random"
 
     def __post_init__(self) -> None:
         if self.pendulum_phases not in ("uniform", "gait"):
             raise ValueError(f"pendulum_phases must be 'uniform' or 'gait', got {self.pendulum_phases!r}")
+        if self.placement_plan not in ("random", "balanced"):
+            raise ValueError(f"placement_plan must be 'random' or 'balanced', got {self.placement_plan!r}")
         self.placements = tuple(self.placements)
         self.environments = tuple(self.environments)
         bad = [p for p in self.placements if p not in PLACEMENTS]

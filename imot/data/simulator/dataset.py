@@ -52,6 +52,23 @@ def assign_splits(config: SimConfig) -> dict[str, list[str]]:
     return splits
 
 
+def assign_placements(config: SimConfig, splits: dict[str, list[str]]) -> dict[str, str]:
+    """First placement per sequence name under ``placement_plan="balanced"`` (empty under "random": drawn).
+
+    Each split walks through its own shuffle of ``config.placements`` in turn, its recordings in name order, so
+    a split of n recordings holds min(n, len(placements)) different placements and no placement twice more
+    often than another. A mid-way change is still drawn per recording (``placement_change_prob``).
+    """
+    if config.placement_plan != "balanced":
+        return {}
+    out = {}
+    for k, split in enumerate(LISTS):
+        order = np.random.default_rng([config.seed, 16180, k]).permutation(len(config.placements))
+        for i, name in enumerate(sorted(splits[split])):
+            out[name] = config.placements[order[i % len(order)]]
+    return out
+
+
 def simulate_dataset(out_dir: str | Path, config: SimConfig | None = None, progress: bool = False) -> list[Path]:
     """Write every recording and the lists ``list_{train,val,test_seen,test_unseen}.txt``; returns the folders."""
     cfg = config or SimConfig()
@@ -60,10 +77,12 @@ def simulate_dataset(out_dir: str | Path, config: SimConfig | None = None, progr
         raise DataError(out, "output path exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
     splits = assign_splits(cfg)
+    placement = assign_placements(cfg, splits)
     folders = []
     jobs = [(s, r) for s in range(cfg.subjects) for r in range(1, cfg.recordings_per_subject + 1)]
     for subj, r in progress_items(jobs, "simulate", enabled=progress, unit="rec"):
-        folders.append(write_ronin(simulate_recording(cfg, subj, r), out))
+        rec = simulate_recording(cfg, subj, r, placement=placement.get(sequence_name(subj, r)))
+        folders.append(write_ronin(rec, out))
     for split in LISTS:
         names = splits[split]
         atomic_write_text(out / f"list_{split}.txt", "".join(f"{n}\n" for n in names))

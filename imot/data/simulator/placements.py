@@ -11,8 +11,8 @@ screen, z out of the screen.
 - body: strapped to the chest;
 - trolley: lying flat on a pushed trolley, with wheel vibration (narrow-band, 8-30 Hz and under 0.15 x the
   sample rate, scaled by the gait intensity, so zero when stopped).
-The pendulum terms of swing, pocket and bag have phases drawn uniformly per recording, or locked to the gait
-(:data:`_PENDULUM_PHASES`, ``SimConfig.pendulum_phases``).
+The pendulum terms of swing, pocket and bag are locked to the gait (:data:`_PENDULUM_PHASES`), or, as in the
+simulator's version 1, drawn uniformly per recording (``SimConfig.pendulum_phases``).
 Each placement has its own slow wobble (a rotation about the device's own origin, so a still walker still reads
 exactly g). A placement change mid-recording blends offsets and orientations over two seconds with a C2
 smoothstep (quintic), so the motion stays twice differentiable.
@@ -36,12 +36,12 @@ _WOBBLE_DEG = {"handheld": 3.0, "swing": 4.0, "pocket": 2.0, "bag": 5.0, "body":
 #: Phases [rad] of the two pendulum terms of :meth:`Placement.relative`, relative to the gait phase theta (0 at
 #: mid-stance, pi at heel strike; body.gait_phases), for the placements that hang from the body. The term at the
 #: step rate is locked to the gait, as in real walking: at the phone it is as large as the trunk's own fore-aft
-#: surge, so its phase decides whether the phone's motion reads as forward or backward. Drawn uniformly (the
-#: default, ``SimConfig.pendulum_phases="uniform"``), it decided which pocket walks a network trained on the other
-#: placements walked backwards (docs/results/robustness/README.md, leave one placement out).
-#: Not the default because the amplitudes were drawn for uniform phases: locked, the bag's 2-5 degrees against the
-#: trunk's surge (a passive pendulum would swing about 1 degree) reverse the phone's fore-aft motion, and a network
-#: that never saw a bag walks every bag walk backwards (same section).
+#: surge, so its phase decides whether the phone's motion reads as forward or backward. Drawn uniformly (version
+#: 1's draw, ``SimConfig.pendulum_phases="uniform"``), it decided which pocket walks a network trained on the
+#: other placements walked backwards (docs/results/robustness/README.md, leave one placement out).
+#: Locked (the default), the bag also swings as a passive pendulum would (:data:`BAG_LOCKED_DEG`); under the
+#: uniform draw its 2-5 degrees stay (locked at those, they reversed the phone's fore-aft motion and a network
+#: that never saw a bag walked every bag walk backwards: same section).
 #: The term at half the step rate belongs to one side of the body (left or right pocket or hand), a coin toss:
 #: that centre is shifted by pi half the time. Centres:
 #: - pocket (thigh angle, forward > 0): the first and second harmonics of a typical sagittal hip angle over a
@@ -53,6 +53,11 @@ _WOBBLE_DEG = {"handheld": 3.0, "swing": 4.0, "pocket": 2.0, "bag": 5.0, "body":
 #: Each is spread uniformly with the gait phases' standard deviation. Which side the phone is on is not tied to
 #: the walker's own lead-foot draw (the pocket leg's stance and the trunk's sway toward it are not related).
 _PENDULUM_PHASES = {"swing": (0.0, 0.0), "pocket": (3.29, 0.85), "bag": (0.0, 1.5 * np.pi)}
+#: The locked bag's fore-aft swing [deg]: a pendulum of L = 0.45 m (resonance 0.74 Hz) driven at the step rate f
+#: (1.5-2.2 Hz) by the trunk's surge x_s (6-12 mm) swings by x_s / L * f^2 / (f^2 - f0^2), 1.1-1.3 x_s / L: about
+#: 0.9-1.8 degrees, so the bag stays nearly still in space fore and aft (it moves by -f0^2 / (f^2 - f0^2) x_s, a
+#: fifth of the surge, against it). The uniform draw's 2-5 degrees are mapped linearly onto this range.
+BAG_LOCKED_DEG = (0.9, 1.8)
 #: Which of the two terms is at half the step rate (the side of the body).
 _SIDE_TERM = {"swing": 0, "pocket": 0, "bag": 1}
 
@@ -178,6 +183,9 @@ def make_placement(name: str, rng: np.random.Generator, rate_hz: float = 200.0, 
         "bag": [np.deg2rad(u(2, 5)), np.deg2rad(u(3, 8)), 0.0, 0.0],
         "trolley": [u(0.3, 0.5), u(0.05, 0.15), np.deg2rad(u(0.1, 0.3)), u(0.0015, 0.003)],
     }.get(name, [0.0, 0.0, 0.0, 0.0])
+    if locked and name == "bag":  # the same draw, on a passive pendulum's range
+        lo, hi = np.deg2rad(BAG_LOCKED_DEG)
+        pend[0] = lo + (pend[0] - np.deg2rad(2.0)) / np.deg2rad(3.0) * (hi - lo)
     wobble_freq, wobble_phase = u(0.05, 0.6, size=(3, 3)), u(0, 2 * np.pi, size=(3, 3))
     phases = u(0, 2 * np.pi, size=4)  # drawn whatever ``locked`` says, so no other draw depends on it
     return Placement(

@@ -22,6 +22,9 @@ from imot.data.simulator.planner import Plan, control_spline, plan_path
 from imot.data.simulator.sensors import DeviceModel, measure, sample_device, true_kinematics, true_kinematics_exact
 
 TROLLEY_HEIGHT_M = 0.95
+#: info.json's simulator version by pendulum phases: 1 drew them uniformly, 3 locks them to the gait with a
+#: passive pendulum's bag (2, at commit 16c0f5c only, locked them with version 1's bag amplitudes).
+SIMULATOR_VERSION = {"uniform": 1, "gait": 3}
 BLEND_S = 2.0  # duration of a placement change
 
 
@@ -155,8 +158,9 @@ def _info(name: str, subject: int, recording: int, cfg: SimConfig, seed: int, su
         "placement_change_blend_s": BLEND_S if len(timeline) > 1 else 0.0,
         "environment": {"kind": env, "half_size_m": list(plan.half_size)},
         "simulator": {
-            "version": 1,
+            "version": SIMULATOR_VERSION[cfg.pendulum_phases],
             "pendulum_phases": cfg.pendulum_phases,
+            "placement_plan": cfg.placement_plan,
             "seed": seed,
             "noise": cfg.noise,
             "subject": subj.to_dict(),
