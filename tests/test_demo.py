@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import re
 
 import pytest
@@ -13,7 +14,7 @@ def test_demo_writes_a_report_with_every_method(tmp_path):
     out = tmp_path / "demo"
     assert main(["demo", "--quick", "--budget", "0.05", "--out", str(out)]) == 0
     report = (out / "report.md").read_text()
-    for label in ("SINS", "PDR", "RoResNet18", "iMoT (compact)"):
+    for label in ("SINS", "PDR", "RoResNet18", "iMoT (compact-i)", "sensor augmentation", "walks each"):
         assert label in report
     # a numeric ATE row for both test splits
     assert re.search(r"\| seen \| ATE \[m\] \|( [*\d.]+ \|){4}", report)
@@ -29,6 +30,12 @@ def test_demo_writes_a_report_with_every_method(tmp_path):
     assert any(link.startswith("experiment/cdf_test_unseen") for link in links)
     page = (out / "report.html").read_text(encoding="utf-8")
     _check_page(page, links)
+    # the plan's simulator settings and the recipe's augmentation reached the data and both networks
+    sim = json.loads((out / "data" / "s000_1" / "info.json").read_text())["simulator"]
+    assert (sim["placement_plan"], sim["pendulum_phases"]) == ("balanced", "gait")
+    for net in ("imot", "ronin_resnet"):
+        window = json.loads((out / "experiment" / "runs" / net / "config.json").read_text())["data"]["window"]
+        assert window["acc_gain_range"] == 2.0 and window["gravity_tilt_deg"] == 5
     # a second run reuses the simulated data and every finished run
     assert main(["demo", "--quick", "--budget", "0.05", "--out", str(out)]) == 0
     summary = (out / "experiment" / "table2_summary.json").read_text()
@@ -52,7 +59,8 @@ def test_demo_report_moves_the_table_under_its_own_heading_and_fixes_its_links(t
     assert text.startswith("# imot demo report\n")
     assert "\n## Table 2\n" in text and "\n### seen\n" in text  # the table's headings nest under the report's
     assert "](experiment/cdf_test_unseen.png)" in text and "](https://example.org/x.png)" in text
-    assert "5 subjects x 1 min, 100 Hz" in text and "preset `compact`" in text and "took 1.5 min" in text
+    assert "5 subjects x 1 min in 2 walks each, every placement in turn, 100 Hz" in text
+    assert "preset `compact`" in text and "took 1.5 min" in text
     (exp / "table2.md").unlink()
     assert "(no table written)" in write_demo_report(tmp_path, PLANS["full"], 4.0, 60.0, "paper").read_text()
 

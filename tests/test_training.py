@@ -207,10 +207,16 @@ def test_training_defaults_come_from_the_registration_then_the_preset_then_the_u
     assert "lr" not in model.model_config
     with pytest.raises(ValueError, match=r"model.lr is not a setting of model 'tiny_mlp'.*train.lr="):
         resolve_run_config("tiny_mlp", overrides=["model.lr=1e-3"])
-    # iMoT: only the compact preset brings training defaults; window defaults come with the baselines
+    # iMoT: only the compact presets bring training defaults; window defaults come with the baselines
     paper, compact = resolve_run_config("imot", "paper").train, resolve_run_config("imot", "compact").train
     assert (paper.lr, paper.warmup_steps, paper.grad_clip) == (1e-4, 0, 0.0)
     assert (compact.lr, compact.warmup_steps, compact.grad_clip) == (1e-3, 300, 1.0)
+    # compact-i is configuration i at compact's sizes and training: the recipe's network, spelt as one preset
+    from imot.training.recipe import IMOT_I, IMOT_I_TRAIN
+
+    enc, recipe = resolve_run_config("imot", "compact-i"), resolve_run_config("imot", "i", IMOT_I + IMOT_I_TRAIN)
+    assert enc.model_config == recipe.model_config and enc.train == recipe.train
+    assert not any(enc.model_config[k] for k in ("psd", "asc", "ape", "particles", "dsm"))
     lstm = resolve_run_config("ronin_lstm")
     assert (lstm.train.lr, lstm.train.batch_size, lstm.data.window.window_s, lstm.data.window.stride) == (
         3e-4, 72, 2.0, 100)

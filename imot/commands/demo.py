@@ -9,9 +9,12 @@ a rerun reuses what finished and resumes what was interrupted.
 
 Budgets (2 CPU cores): the default trains each network for 3.5 minutes and takes under 10 minutes in all,
 ``--quick`` about 3. The data are simulated at 100 Hz (1 s windows of T = 100 samples, as on OxIOD) to keep the
-transformer affordable on a CPU; the networks are RoNIN's ResNet18 as published and iMoT's full architecture
-(config xv) in its ``compact`` preset (FFN 512, 16 particles, no dropout); ``--preset paper`` trains the
-paper's size. What other networks and plans give on these data: docs/results/demo/README.md.
+transformer affordable on a CPU; each subject walks with every placement in turn (:class:`DemoPlan`). The
+networks are RoNIN's ResNet18 as published and iMoT in its ``compact-i`` preset: configuration i (the encoder
+without the five modules) at CPU size, the network the ablation on real OxIOD found best at an equal CPU budget
+and the one ``imot recipe`` trains; both with the recipe's sensor augmentation (``--no-augment``: without).
+``--preset compact`` trains the full architecture (config xv) at CPU size, ``--preset paper`` the paper's.
+What other networks and plans give on these data: docs/results/demo/README.md.
 """
 
 from __future__ import annotations
@@ -30,8 +33,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--quick", action="store_true", help="a smaller dataset and shorter budgets (about 2 minutes)")
     p.add_argument("--budget", type=_args.positive_float, default=None, metavar="MIN",
                    help="override the per-method budget (minutes, > 0)")
-    p.add_argument("--preset", default="compact",
-                   help="iMoT preset (default compact: the full architecture at CPU size; paper for the paper's)")
+    p.add_argument("--preset", default="compact-i",
+                   help="iMoT preset (default compact-i: configuration i at CPU size; compact: the full architecture "
+                        "at CPU size; paper: the paper's)")
+    p.add_argument("--no-augment", action="store_true",
+                   help="train both networks without the recipe's sensor augmentation")
     p.add_argument("--device", type=_args.device, default="auto", help="auto (default), cpu, cuda")
     p.add_argument("--seed", type=_args.seed, default=0)
     p.add_argument("--tta-rotations", type=_args.int_at_least(1, 64), default=4, metavar="K",
@@ -46,6 +52,7 @@ def run(args: argparse.Namespace) -> int:
     from imot.fileio import check_output_dir
     from imot.report.demo import PLANS, check_data_folder, prepare_data, write_demo_report
     from imot.training.checks import check_device
+    from imot.training.recipe import SENSOR_AUGMENT
 
     check_device(args.device)
     plan = PLANS["quick" if args.quick else "full"]
@@ -57,13 +64,15 @@ def run(args: argparse.Namespace) -> int:
     prepare_data(data, plan, args.seed)
     settings = Table2Settings(name="table2", dataset="ronin", root=data, lists=resolve_lists("ronin", data, None),
                               out=out / "experiment", budget_min=budget, device=args.device,
+                              overrides=[] if args.no_augment else list(SENSOR_AUGMENT),
                               methods=list(plan.methods), presets={"imot": args.preset},
                               seed=args.seed, tta_rotations=args.tta_rotations,
-                              command=f"imot demo --out {out}" + (" --quick" if args.quick else ""))
+                              command=f"imot demo --out {out}" + (" --quick" if args.quick else "")
+                              + (" --no-augment" if args.no_augment else ""))
     print(f"[demo] training {', '.join(m for m in plan.methods if m not in ('sins', 'pdr'))} "
           f"for {budget:g} min each, then evaluating on the seen and unseen test lists", flush=True)
     status = run_table2(settings)
     wall = time.monotonic() - t0
-    report = write_demo_report(out, plan, budget, wall, args.preset)
+    report = write_demo_report(out, plan, budget, wall, args.preset, augmented=not args.no_augment)
     print(f"[demo] done in {wall / 60:.1f} min: {report}", flush=True)
     return status

@@ -15,23 +15,42 @@ import re
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from imot.errors import UsageError
+
+if TYPE_CHECKING:
+    from imot.data.simulator import SimConfig
 from imot.fileio import atomic_write_text
 
 
 @dataclass(frozen=True)
 class DemoPlan:
+    """The demo's data and budgets. Every subject carries the phone in several ways, the placements taken in turn
+    within each list (``SimConfig.placement_plan="balanced"``), so the unseen-subject test asks about new people
+    and not also about a placement no training walk had (with 2 random placements per subject the training list
+    of the former plan had no pocket walk, and the unseen pocket walk decided the table); the swing / pocket /
+    bag pendulums move in step with the gait (``pendulum_phases="gait"``): drawn uniformly, a new recording's
+    pocket walk reads as forward or backward by chance, which no network can learn."""
+
     subjects: int
     minutes_per_subject: float
     recordings_per_subject: int
     budget_min: float  # per learned method
     methods: tuple[str, ...]
 
+    def sim_config(self, seed: int) -> SimConfig:
+        from imot.data.simulator import SimConfig  # lazily: reading a plan needs no simulator
+
+        return SimConfig(subjects=self.subjects, minutes_per_subject=self.minutes_per_subject,
+                         recordings_per_subject=self.recordings_per_subject, rate_hz=RATE_HZ, seed=seed,
+                         placement_plan="balanced", pendulum_phases="gait")
+
 
 PLANS = {
-    # 3.5 min a network: the whole demo in under 10 minutes on 2 idle cores (4 min took 10.4 there)
-    "full": DemoPlan(subjects=10, minutes_per_subject=4.0, recordings_per_subject=2, budget_min=3.5,
+    # 3.5 min a network: the whole demo in under 10 minutes on 2 idle cores (4 min took 10.4 there); 6 walks of
+    # 40 s a subject, so each placement has about 5 training walks (29 in all) and the unseen list 12 walks
+    "full": DemoPlan(subjects=10, minutes_per_subject=4.0, recordings_per_subject=6, budget_min=3.5,
                      methods=("sins", "pdr", "ronin_resnet", "imot")),
     "quick": DemoPlan(subjects=5, minutes_per_subject=1.0, recordings_per_subject=2, budget_min=0.6,
                       methods=("sins", "pdr", "ronin_resnet", "imot")),
@@ -52,11 +71,10 @@ def check_data_folder(out: Path) -> Path:
 
 def prepare_data(data: Path, plan: DemoPlan, seed: int) -> None:
     """Simulate the plan's dataset into ``data``, unless it already holds one made with the same settings."""
-    from imot.data.simulator import SimConfig, simulate_dataset
+    from imot.data.simulator import simulate_dataset
 
     marker = data / "simulated.json"
-    sim = SimConfig(subjects=plan.subjects, minutes_per_subject=plan.minutes_per_subject,
-                    recordings_per_subject=plan.recordings_per_subject, rate_hz=RATE_HZ, seed=seed)
+    sim = plan.sim_config(seed)
     if marker.exists() and _read_marker(marker) == _sim_dict(sim):
         print(f"[demo] reusing simulated data in {data}", flush=True)
         return
@@ -81,7 +99,8 @@ def _sim_dict(sim: object) -> dict:
     return json.loads(json.dumps(dataclasses.asdict(sim), default=str))
 
 
-def write_demo_report(out: Path, plan: DemoPlan, budget: float, wall_s: float, preset: str) -> Path:
+def write_demo_report(out: Path, plan: DemoPlan, budget: float, wall_s: float, preset: str,
+                      augmented: bool = False) -> Path:
     """``OUT/report.md``: the experiment's table (links and headings adapted to their new place) and its facts;
     ``OUT/report.html`` the same page with every figure embedded (opens in a browser without the folder)."""
     exp_out = out / "experiment"
@@ -93,10 +112,11 @@ def write_demo_report(out: Path, plan: DemoPlan, budget: float, wall_s: float, p
     lines = [
         "# imot demo report",
         "",
-        f"Simulated pedestrian data ({plan.subjects} subjects x {plan.minutes_per_subject:g} min, {RATE_HZ:g} Hz, "
-        f"RoNIN layout, in `{out / 'data'}`); iMoT preset `{preset}`; each network trained for "
-        f"{budget:g} min of wall-clock time on this "
-        f"machine; the whole demo took {wall_s / 60:.1f} min. Ground truth is used at the first frame only (start "
+        f"Simulated pedestrian data ({plan.subjects} subjects x {plan.minutes_per_subject:g} min in "
+        f"{plan.recordings_per_subject} walks each, every placement in turn, {RATE_HZ:g} Hz, RoNIN layout, in "
+        f"`{out / 'data'}`); iMoT preset `{preset}`; each network trained for {budget:g} min of wall-clock time on "
+        "this machine" + (" with sensor augmentation (another phone's gains, biases and tilt)" if augmented else "")
+        + f"; the whole demo took {wall_s / 60:.1f} min. Ground truth is used at the first frame only (start "
         "position and heading); see each evaluation folder's metrics.json for the metadata.",
         "",
         *([still, ""] if still else []),

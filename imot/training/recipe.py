@@ -33,7 +33,9 @@ from pathlib import Path
 from imot.config import DataConfig
 from imot.fileio import atomic_write_json
 
-#: iMoT configuration i at the decoder study's size and training settings (docs/results/decoder_study).
+#: iMoT configuration i at the decoder study's size and training settings (docs/results/decoder_study): the
+#: ``compact-i`` preset spelt out (the same network and training; tests/test_training.py checks it), kept as
+#: overrides of preset ``i`` so the recipe's run folders record what they recorded before that preset existed.
 IMOT_I = ["model.ffn=512", "model.n_particles=16", "model.dropout=0.0", "model.norm=pre",
           "model.content_init=flatten", "model.refine_input=content_pos", "model.aux_loss=true",
           "model.dsm_input=content", "model.anchors=encoder", "model.particle_init=0.5"]

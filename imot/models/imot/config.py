@@ -162,16 +162,24 @@ def compact() -> IMoTConfig:
     return dataclasses.replace(IMoTConfig(), ffn=512, n_particles=16, dropout=0.0)
 
 
+def compact_i() -> IMoTConfig:
+    """Configuration i (the encoder and the flatten head, none of the five modules) at ``compact``'s sizes and
+    training settings: the network the 15-CPU-minute ablation on OxIOD found best at an equal CPU budget
+    (docs/results/decoder_study), and the recipe's (``imot recipe``). Not a paper configuration either."""
+    return dataclasses.replace(ablation("i"), ffn=512, n_particles=16, dropout=0.0)
+
+
 #: Training defaults of the presets that bring their own, over the engine's (registered with the model, see
 #: :func:`imot.models.registry.register_model`; a ``--set train.*`` override still wins).
 PRESET_TRAIN_DEFAULTS: dict[str, dict[str, float]] = {
     "compact": {"lr": 1e-3, "warmup_steps": 300, "grad_clip": 1.0},
+    "compact-i": {"lr": 1e-3, "warmup_steps": 300, "grad_clip": 1.0},
 }
 
 
 def presets() -> dict[str, Callable[[], IMoTConfig]]:
     out: dict[str, Callable[[], IMoTConfig]] = {"paper": paper, "paper-params": paper_params, "compact": compact,
-                                                "paper-reading": paper_reading}
+                                                "compact-i": compact_i, "paper-reading": paper_reading}
     for name in ABLATIONS:
         out[name] = lambda name=name: ablation(name)
     return out
