@@ -56,8 +56,8 @@ def assign_placements(config: SimConfig, splits: dict[str, list[str]]) -> dict[s
     """First placement per sequence name under ``placement_plan="balanced"`` (empty under "random": drawn).
 
     Each split walks through its own shuffle of ``config.placements`` in turn, its recordings in name order, so
-    a split of n recordings holds min(n, len(placements)) different placements and no placement twice more
-    often than another. A mid-way change is still drawn per recording (``placement_change_prob``).
+    a split of n recordings holds min(n, len(placements)) different placements, each within one recording of
+    every other's count. A mid-way change is still drawn per recording (``placement_change_prob``).
     """
     if config.placement_plan != "balanced":
         return {}
