@@ -8,7 +8,7 @@ per test sequence in ``OUT/experiment/overlay_<list>/``). It is ``imot experimen
 a rerun reuses what finished and resumes what was interrupted.
 
 Budgets (2 CPU cores): the default trains each network for 3.5 minutes and takes under 10 minutes in all,
-``--quick`` about 3. The data are simulated at 100 Hz (1 s windows of T = 100 samples, as on OxIOD) to keep the
+``--quick`` under 2. The data are simulated at 100 Hz (1 s windows of T = 100 samples, as on OxIOD) to keep the
 transformer affordable on a CPU; each subject walks with every placement in turn (:class:`DemoPlan`). The
 networks are RoNIN's ResNet18 as published and iMoT in its ``compact-i`` preset: configuration i (the encoder
 without the five modules) at CPU size, the network the ablation on real OxIOD found best at an equal CPU budget

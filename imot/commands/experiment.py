@@ -23,6 +23,7 @@ import sys
 from pathlib import Path
 
 from imot.commands import _args
+from imot.data.simulator.config import SimConfig
 from imot.errors import UsageError
 
 
@@ -80,8 +81,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="shift placement/subject: simulated walkers (default 6)")
     p.add_argument("--minutes", type=_args.positive_float, default=1.0,
                    help="shift placement/subject: minutes of each simulated walk (default 1)")
-    p.add_argument("--pendulum-phases", choices=("uniform", "gait"), default="gait",
-                   help="shift placement/subject: the simulator's swing / pocket / bag pendulum phases (imot simulate)")
+    p.add_argument("--pendulum-phases", choices=("uniform", "gait"), default=SimConfig.pendulum_phases,
+                   help="shift placement/subject: the simulator's swing / pocket / bag pendulum phases (imot "
+                        f"simulate; default {SimConfig.pendulum_phases})")
     p.add_argument("--folds", nargs="+", default=None,
                    help="shift placement/subject: which placements or subject numbers to leave out (default all)")
     p.add_argument("--no-eval-plots", action="store_true", help="skip per-sequence plots in evaluation folders")
