@@ -22,6 +22,8 @@ import math
 import statistics
 from pathlib import Path
 
+from imot.training.recipe import SENSOR_AUGMENT
+
 #: name -> (model, preset, overrides). "compact" is the full model (all five modules) at CPU size.
 VARIANTS: dict[str, tuple[str, str | None, list[str]]] = {
     "post": ("imot", "compact", ["model.norm=post"]),
@@ -69,9 +71,8 @@ for _c in ABLATION_CONFIGS:
     VARIANTS[f"abl_{_c}"] = ("imot", _c, COMPACT_SIZES + RECIPE)
     # the same rows at the paper's sizes (FFN 2048, P = 128, dropout 0.1): for a GPU (benchmarks/gpu_decoder_check.sh)
     VARIANTS[f"paper_{_c}"] = ("imot", _c, list(RECIPE))
-#: Sensor augmentation of the robustness study (imot.data.augment): another phone's gains, biases and tilt.
-SENSOR_AUG = ["data.window.acc_gain_range=2.0", "data.window.gyro_gain_range=1.25", "data.window.acc_bias=0.2",
-              "data.window.gyro_bias=0.05", "data.window.gravity_tilt_deg=5"]
+#: Sensor augmentation of the robustness study (imot.data.augment): the recipe's, another phone's gains, biases, tilt.
+SENSOR_AUG = list(SENSOR_AUGMENT)
 VARIANTS["aug_i"] = ("imot", "i", COMPACT_SIZES + RECIPE + SENSOR_AUG)
 VARIANTS["aug_ronin_resnet"] = ("ronin_resnet", None, SENSOR_AUG)
 #: Trained on the phone's own orientation (OxIOD's reader option) instead of the ground truth's.

@@ -56,8 +56,10 @@ _PENDULUM_PHASES = {"swing": (0.0, 0.0), "pocket": (3.29, 0.85), "bag": (0.0, 1.
 #: The locked bag's fore-aft swing [deg]: a pendulum of L = 0.45 m (resonance 0.74 Hz) driven at the step rate f
 #: (1.5-2.2 Hz) by the trunk's surge x_s (6-12 mm) swings by x_s / L * f^2 / (f^2 - f0^2), 1.1-1.3 x_s / L: about
 #: 0.9-1.8 degrees, so the bag stays nearly still in space fore and aft (it moves by -f0^2 / (f^2 - f0^2) x_s, a
-#: fifth of the surge, against it). The uniform draw's 2-5 degrees are mapped linearly onto this range.
+#: fifth of the surge, against it). The draw over :data:`BAG_DRAWN_DEG` (version 1's range, kept under the
+#: uniform phases) is mapped linearly onto this range, so the random draws stay the same.
 BAG_LOCKED_DEG = (0.9, 1.8)
+BAG_DRAWN_DEG = (2.0, 5.0)
 #: Which of the two terms is at half the step rate (the side of the body).
 _SIDE_TERM = {"swing": 0, "pocket": 0, "bag": 1}
 
@@ -180,12 +182,12 @@ def make_placement(name: str, rng: np.random.Generator, rate_hz: float = 200.0, 
     pend = {
         "swing": [np.deg2rad(u(2, 5)), 0.0, 0.0, 0.0],
         "pocket": [np.deg2rad(u(2, 5)), np.deg2rad(u(5, 12)), 0.0, 0.0],
-        "bag": [np.deg2rad(u(2, 5)), np.deg2rad(u(3, 8)), 0.0, 0.0],
+        "bag": [np.deg2rad(u(*BAG_DRAWN_DEG)), np.deg2rad(u(3, 8)), 0.0, 0.0],
         "trolley": [u(0.3, 0.5), u(0.05, 0.15), np.deg2rad(u(0.1, 0.3)), u(0.0015, 0.003)],
     }.get(name, [0.0, 0.0, 0.0, 0.0])
     if locked and name == "bag":  # the same draw, on a passive pendulum's range
-        lo, hi = np.deg2rad(BAG_LOCKED_DEG)
-        pend[0] = lo + (pend[0] - np.deg2rad(2.0)) / np.deg2rad(3.0) * (hi - lo)
+        (lo, hi), (a, b) = np.deg2rad(BAG_LOCKED_DEG), np.deg2rad(BAG_DRAWN_DEG)
+        pend[0] = lo + (pend[0] - a) / (b - a) * (hi - lo)
     wobble_freq, wobble_phase = u(0.05, 0.6, size=(3, 3)), u(0, 2 * np.pi, size=(3, 3))
     phases = u(0, 2 * np.pi, size=4)  # drawn whatever ``locked`` says, so no other draw depends on it
     return Placement(
