@@ -7,19 +7,28 @@ Also the real RoNIN-layout phone walk in ../shared/data/ronin_unannotated (47 s,
 All go through the same functions: vertical acceleration = gravity-free acceleration along the gravity
 direction (the real phone's gravity vector; the simulated synced/gravity), horizontal = the rest; turn rate =
 angular rate about the vertical, averaged over 1 s; speed = ground-truth displacement over 1 s windows.
+The step band (imot.data.simulator.realism.step_band): the acceleration turned to the world with the
+ground-truth orientation (the real walks through imot's OxIOD reader), at the step frequency: fore-aft RMS,
+vertical RMS, their ratio, how far the fore-aft leads the vertical (the cue for which way a walker goes) and
+how far the phone's pitch rate (about the axis to the left of the walking direction) leads it.
 
 Usage: .venv/bin/python benchmarks/sim_vs_real.py [--minutes 2] [--recordings 6] [--data ../shared/data/oxiod]
+       [--plot docs/results/robustness/step_cycle.png]   # the handheld step cycle: OxIOD, version 3, now
 """
 
 from __future__ import annotations
 
 import argparse
+import warnings
 from pathlib import Path
 
 import numpy as np
 
+from imot import rotations
+from imot.data import read_sequence
 from imot.data.sequence import GRAVITY
 from imot.data.simulator import SimConfig, simulate_recording
+from imot.data.simulator.realism import step_band
 
 RATE = 100.0
 
@@ -55,6 +64,13 @@ def stats(gyro: np.ndarray, lin_acc: np.ndarray, grav_dir: np.ndarray, pos: np.n
     }
 
 
+def band_stats(acc_world: np.ndarray, gyro_world: np.ndarray, pos: np.ndarray, rate: float) -> dict:
+    """acc_world, gyro_world: (N, 3) measured acceleration (gravity included) and angular rate, world frame."""
+    b = step_band(acc_world - np.array([0.0, 0.0, GRAVITY]), pos, rate, gyro=gyro_world)
+    return {"band_fa": b.fore_aft_rms, "band_v": b.vertical_rms, "band_ratio": b.ratio, "band_lead": b.phase_deg,
+            "band_pitch": b.pitch_lead_deg % 360.0}
+
+
 def oxiod_stats(files: list[Path]) -> list[dict]:
     out = []
     for imu_path in files:
@@ -63,7 +79,12 @@ def oxiod_stats(files: list[Path]) -> list[dict]:
         gyro = imu[:, 4:7]
         grav = imu[:, 7:10]  # gravity in g, pointing down in CoreMotion; up = -gravity
         user = imu[:, 10:13] * GRAVITY
-        out.append(stats(gyro, -user, -grav, vi[:, 2:5], RATE))  # CoreMotion's accelerations are sign-flipped
+        row = stats(gyro, -user, -grav, vi[:, 2:5], RATE)  # CoreMotion's accelerations are sign-flipped
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # OxIOD's constant time column: the nominal 100 Hz
+            seq = read_sequence(imu_path, format="oxiod")
+        out.append(row | band_stats(rotations.rotate(seq.ori_gt, seq.acc), rotations.rotate(seq.ori_gt, seq.gyro),
+                                     seq.pos, seq.rate_hz))
     return out
 
 
@@ -74,27 +95,97 @@ def ronin_stats(folder: Path) -> list[dict]:
     with h5py.File(folder / "data.hdf5", "r") as f:
         gyro, acce, grav = (np.asarray(f[f"synced/{k}"]) for k in ("gyro", "acce", "gravity"))
         rate = 1.0 / float(np.median(np.diff(np.asarray(f["synced/time"]))))
-    return [stats(gyro, acce - grav, grav, None, rate)]
+    nan = {"band_fa": np.nan, "band_v": np.nan, "band_ratio": np.nan, "band_lead": np.nan, "band_pitch": np.nan}
+    return [stats(gyro, acce - grav, grav, None, rate) | nan]
 
 
-def sim_stats(placement: str, recordings: int, minutes: float, seed: int) -> list[dict]:
-    cfg = SimConfig(rate_hz=RATE, seed=seed, noise=True, environments=("room",))
+def sim_stats(placement: str, recordings: int, minutes: float, seed: int, step_dynamics: str) -> list[dict]:
+    cfg = SimConfig(rate_hz=RATE, seed=seed, noise=True, environments=("room",), step_dynamics=step_dynamics)
     out = []
     for i in range(recordings):
         rec = simulate_recording(cfg, subject=i, recording=1, duration_s=minutes * 60, placement=placement,
                                  change_to=placement)
         s = rec.streams
         acc = np.asarray(rec.info["imu_acce_scale"]) * (s["acce"] - np.asarray(rec.info["imu_acce_bias"]))
-        out.append(stats(s["gyro"], acc - s["gravity"], s["gravity"], rec.truth["pos"], RATE))
+        row = stats(s["gyro"], acc - s["gravity"], s["gravity"], rec.truth["pos"], RATE)
+        out.append(row | band_stats(rotations.rotate(rec.truth["ori"], s["acce"]),
+                                     rotations.rotate(rec.truth["ori"], s["gyro"]), rec.truth["pos"], RATE))
     return out
 
 
+def step_cycle(acc_world: np.ndarray, pos: np.ndarray, rate: float, bins: int = 36) -> np.ndarray:
+    """(bins, 3) mean fore-aft, lateral (left) and vertical acceleration (0.5-12 Hz) over the step phase, whose 0
+    is the vertical step-band acceleration's peak; only where the walker moves."""
+    from scipy.signal import butter, hilbert, sosfiltfilt
+
+    from imot.data.simulator.realism import MOVING_SPEED, STEP_BAND_HALF_HZ
+
+    acc = acc_world - np.array([0.0, 0.0, GRAVITY])
+    f0 = step_band(acc, pos, rate).step_hz
+    vel = sosfiltfilt(butter(2, 0.5, "low", fs=rate, output="sos"), np.gradient(pos[:, :2], 1 / rate, axis=0), axis=0)
+    speed = np.linalg.norm(vel, axis=1)
+    ahead = vel / np.maximum(speed[:, None], 1e-9)
+    left = np.stack([-ahead[:, 1], ahead[:, 0]], axis=1)
+    band = butter(2, [f0 - STEP_BAND_HALF_HZ, f0 + STEP_BAND_HALF_HZ], "band", fs=rate, output="sos")
+    phase = np.angle(hilbert(sosfiltfilt(band, acc[:, 2])))
+    a = sosfiltfilt(butter(2, [0.5, 12.0], "band", fs=rate, output="sos"), acc, axis=0)
+    comp = np.stack([(a[:, :2] * ahead).sum(axis=1), (a[:, :2] * left).sum(axis=1), a[:, 2]], axis=1)
+    moving = speed > MOVING_SPEED
+    b = ((phase + np.pi) / (2 * np.pi) * bins).astype(int) % bins
+    return np.array([comp[moving & (b == i)].mean(axis=0) for i in range(bins)])
+
+
+def plot_step_cycles(files: list[Path], recordings: int, minutes: float, seed: int, out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.6), sharex=True)
+    x = np.linspace(-180, 180, 36, endpoint=False) + 5
+    curves = []
+    for f in files:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            seq = read_sequence(f, format="oxiod")
+        curves.append(("OxIOD handheld", "k", 2.0, step_cycle(rotations.rotate(seq.ori_gt, seq.acc), seq.pos, RATE)))
+    for dyn, label, color in (("v3", "simulator version 3", "tab:blue"), ("oxiod", "version 4 (now)", "tab:red")):
+        cfg = SimConfig(rate_hz=RATE, seed=seed, environments=("room",), step_dynamics=dyn)
+        for i in range(recordings):
+            rec = simulate_recording(cfg, subject=i, recording=1, duration_s=minutes * 60, placement="handheld",
+                                     change_to="handheld")
+            acc = rotations.rotate(rec.truth["ori"], rec.streams["acce"])
+            curves.append((label, color, 1.0, step_cycle(acc, rec.truth["pos"], RATE)))
+    seen = set()
+    for label, color, width, c in curves:
+        for k, ax in enumerate(axes):
+            ax.plot(x, c[:, k], color=color, lw=width, label=None if label in seen or k else label)
+        seen.add(label)
+    for ax, name in zip(axes, ("fore-aft", "lateral (left)", "vertical"), strict=True):
+        ax.set_title(f"{name} acceleration [m/s$^2$]")
+        ax.set_xlabel("step phase [deg] (0: vertical step-band peak)")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=80)
+    print(f"wrote {out}")
+
+
 def _agg(rows: list[dict]) -> dict:
-    return {k: np.mean([r[k] for r in rows], axis=0) for k in rows[0]}
+    """Means over the walks; the lead angle as [circular mean, lowest, highest]."""
+    out = {k: np.mean([r[k] for r in rows], axis=0) for k in rows[0]}
+    lead = np.array([r["band_lead"] for r in rows])
+    if np.isfinite(lead).all():
+        mean = np.degrees(np.angle(np.mean(np.exp(1j * np.radians(lead)))))
+        out["band_lead"] = np.array([mean, lead.min(), lead.max()])
+    return out
 
 
-def _fmt(v) -> str:
+def _fmt(v, key: str = "") -> str:
     v = np.atleast_1d(v)
+    if key == "band_lead" and v.size == 3:
+        return f"{v[0]:.0f} ({v[1]:.0f}..{v[2]:.0f})"
     return " / ".join("-" if np.isnan(x) else f"{x:.2f}" for x in v)
 
 
@@ -104,10 +195,16 @@ def main() -> None:
     ap.add_argument("--minutes", type=float, default=2.0)
     ap.add_argument("--recordings", type=int, default=6)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--step-dynamics", choices=("oxiod", "v3"), default=SimConfig.step_dynamics,
+                    help="the simulator's step-rate motion (SimConfig.step_dynamics)")
+    ap.add_argument("--plot", type=Path, default=None, help="also plot the handheld step cycle to this PNG")
     args = ap.parse_args()
+    if args.plot is not None:
+        files = sorted((args.data / "handheld").glob("*/syn/imu*.csv"))
+        plot_step_cycles(files, min(args.recordings, 3), args.minutes, args.seed, args.plot)
     cols = {}
     for mode in ("handheld", "trolley"):
-        cols[f"sim {mode}"] = _agg(sim_stats(mode, args.recordings, args.minutes, args.seed))
+        cols[f"sim {mode}"] = _agg(sim_stats(mode, args.recordings, args.minutes, args.seed, args.step_dynamics))
         files = sorted((args.data / mode).glob("*/syn/imu*.csv"))
         if files:
             cols[f"OxIOD {mode}"] = _agg(oxiod_stats(files))
@@ -120,6 +217,11 @@ def main() -> None:
         "gyro_rms": "angular rate RMS [rad/s]",
         "speed_p": "speed p10/p50/p90 [m/s]",
         "turn_p": "turn rate p50/p90 [deg/s]",
+        "band_fa": "step band fore-aft RMS",
+        "band_v": "step band vertical RMS",
+        "band_ratio": "step band fore-aft/vertical",
+        "band_lead": "fore-aft lead [deg] (range)",
+        "band_pitch": "pitch-rate lead [deg] (0-360)",
     }
     ronin = args.data.parent / "ronin_unannotated" / "walk_square_desk_to_desk"
     if (ronin / "data.hdf5").is_file():
@@ -127,7 +229,7 @@ def main() -> None:
     order = [c for c in ("sim handheld", "OxIOD handheld", "RoNIN walk", "sim trolley", "OxIOD trolley") if c in cols]
     print(f"{'statistic':<28}" + "".join(f"{c:>20}" for c in order))
     for key, label in names.items():
-        print(f"{label:<28}" + "".join(f"{_fmt(cols[c][key]):>20}" for c in order))
+        print(f"{label:<28}" + "".join(f"{_fmt(cols[c][key], key):>20}" for c in order))
 
 
 if __name__ == "__main__":

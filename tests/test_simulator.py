@@ -221,13 +221,20 @@ def test_cli_writes_dataset(tmp_path, capsys):
     assert seq.rate_hz == pytest.approx(100.0) and seq.n_samples == 600
     info = json.loads((tmp_path / "s000_1" / "info.json").read_text())
     assert info["placement"] == "trolley"
-    assert (info["simulator"]["pendulum_phases"], info["simulator"]["version"]) == ("gait", 3)  # the default
-    assert cli_main(["simulate", "--out", str(tmp_path / "v1"), "--subjects", "1", "--minutes-per-subject", "0.1",
-                     "--placements", "pocket", "--pendulum-phases", "uniform"]) == 0
-    info = json.loads((tmp_path / "v1" / "s000_1" / "info.json").read_text())
-    assert (info["simulator"]["pendulum_phases"], info["simulator"]["version"]) == ("uniform", 1)
+    sim = info["simulator"]
+    assert (sim["pendulum_phases"], sim["step_dynamics"], sim["version"]) == ("gait", "oxiod", 4)  # the default
+    for flags, want in ((["--pendulum-phases", "uniform", "--step-dynamics", "v3"], ("uniform", "v3", 1)),
+                        (["--step-dynamics", "v3"], ("gait", "v3", 3)),
+                        (["--pendulum-phases", "uniform"], ("uniform", "oxiod", None))):  # a mix without a number
+        out = tmp_path / "_".join(want[:2])
+        assert cli_main(["simulate", "--out", str(out), "--subjects", "1", "--minutes-per-subject", "0.1",
+                         "--placements", "pocket", *flags]) == 0
+        sim = json.loads((out / "s000_1" / "info.json").read_text())["simulator"]
+        assert (sim["pendulum_phases"], sim["step_dynamics"], sim["version"]) == want
     with pytest.raises(ValueError, match="pendulum_phases must be 'uniform' or 'gait'"):
         SimConfig(pendulum_phases="locked")
+    with pytest.raises(ValueError, match="step_dynamics must be 'oxiod' or 'v3'"):
+        SimConfig(step_dynamics="real")
     assert cli_main(["simulate", "--out", str(tmp_path), "--rate", "10"]) == 2
     (tmp_path / "file").write_text("x")
     assert cli_main(["simulate", "--out", str(tmp_path / "file"), "--subjects", "1"]) == 2  # refused as an argument
@@ -355,8 +362,9 @@ def test_a_locked_bag_stays_nearly_still_in_space_fore_and_aft():
     def step_rate_fore_aft(locked: bool, k: int) -> tuple[float, float]:
         rng = np.random.default_rng(k)
         subject = sample_subject(k, seed=5)
-        walker = Walker(plan_path(30.0, subject, rng), subject, rng)
-        placement = make_placement("bag", rng, 100.0, locked=locked)
+        dynamics = "oxiod" if locked else "v3"  # the default (version 4) against version 1
+        walker = Walker(plan_path(30.0, subject, rng), subject, rng, dynamics)
+        placement = make_placement("bag", rng, 100.0, locked=locked, step_dynamics=dynamics)
         t = np.arange(0.0, 30.0, 0.01)
         st = walker.state(t)
         offset, _ = placement.relative(t, st, subject.arm_swing_rad, subject.thigh_swing_rad)
@@ -372,3 +380,75 @@ def test_a_locked_bag_stays_nearly_still_in_space_fore_and_aft():
         assert phone < 0.8 * trunk, (k, trunk, phone)
         trunk, phone = step_rate_fore_aft(False, k)
         assert phone > 1.5 * trunk, (k, trunk, phone)
+
+
+#: What a simulated walk's step band is held to (imot.data.simulator.realism.step_band), from OxIOD's training
+#: walks: handheld fore-aft / vertical 0.83-0.96, the fore-aft leading by 77-79 degrees and the pitch rate by
+#: 149-167; trolley fore-aft 0.042-0.068 and vertical 0.009-0.011 m/s^2 RMS. Room is left for other walkers.
+HANDHELD_RATIO, HANDHELD_LEAD_DEG, PITCH_LEAD_DEG = (0.5, 1.4), (45.0, 135.0), (120.0, 240.0)
+TROLLEY_FORE_AFT_MAX, TROLLEY_VERTICAL_MAX = 0.1, 0.02
+
+
+def _handheld_ok(band) -> bool:
+    pitch = band.pitch_lead_deg % 360.0
+    return (HANDHELD_RATIO[0] < band.ratio < HANDHELD_RATIO[1]
+            and HANDHELD_LEAD_DEG[0] < band.phase_deg < HANDHELD_LEAD_DEG[1]
+            and PITCH_LEAD_DEG[0] < pitch < PITCH_LEAD_DEG[1])
+
+
+def _trolley_ok(band) -> bool:
+    return band.fore_aft_rms < TROLLEY_FORE_AFT_MAX and band.vertical_rms < TROLLEY_VERTICAL_MAX
+
+
+def _sim_step_band(placement: str, k: int, step_dynamics: str = "oxiod"):
+    from imot.data.simulator.realism import step_band
+
+    cfg = SimConfig(rate_hz=100.0, step_dynamics=step_dynamics, environments=("room",))
+    rec = simulate_recording(cfg, subject=k, recording=1, duration_s=40.0, placement=placement, change_to=placement)
+    acc = rotations.rotate(rec.truth["ori"], rec.streams["acce"])  # what the phone measured, turned to the world
+    acc[:, 2] -= GRAVITY
+    return step_band(acc, rec.truth["pos"], 100.0, gyro=rotations.rotate(rec.truth["ori"], rec.streams["gyro"]))
+
+
+def test_the_step_band_matches_oxiods_phones():
+    """A held phone moves fore and aft with the trunk's surge, at most of its vertical step motion and leading
+    it, while it pitches with the trunk (placements.Placement.carried); a trolley gets the pusher's steps fore
+    and aft only. Versions 1-3 swung the held phone on a lever that cancelled the surge (ratio 0.1-0.3, the
+    lead anywhere) and jolted the trolley vertically (0.03-0.08 m/s^2)."""
+    for k in range(4):
+        band = _sim_step_band("handheld", k)
+        assert _handheld_ok(band) and band.coherence > 0.9, (k, band)
+        band = _sim_step_band("trolley", k)
+        assert _trolley_ok(band), (k, band)
+    old = [_sim_step_band("handheld", k, "v3") for k in range(4)]
+    assert max(b.ratio for b in old) < HANDHELD_RATIO[0]
+    assert not any(_trolley_ok(_sim_step_band("trolley", k, "v3")) for k in range(4))
+
+
+def test_the_step_band_bounds_hold_every_oxiod_walk():
+    """The bounds the simulator is held to contain the real walks they came from, and the test walks too."""
+    from conftest import shared_data
+
+    from imot.data.simulator.realism import step_band
+
+    root = shared_data("oxiod")
+    walks = sorted(root.glob("*/*/syn/imu*.csv"))
+    assert len(walks) >= 2
+    for path in walks:
+        with pytest.warns(Warning):  # OxIOD's constant time column: the nominal 100 Hz
+            seq = read_sequence(path, format="oxiod")
+        acc = rotations.rotate(seq.ori_gt, seq.acc)
+        acc[:, 2] -= GRAVITY
+        band = step_band(acc, seq.pos, seq.rate_hz, gyro=rotations.rotate(seq.ori_gt, seq.gyro))
+        assert (_handheld_ok(band) if path.parts[-4] == "handheld" else _trolley_ok(band)), (path, band)
+
+
+def test_step_band_refuses_what_it_cannot_measure():
+    from imot.data.simulator.realism import step_band
+
+    with pytest.raises(ValueError, match="both be"):
+        step_band(np.zeros((2000, 3)), np.zeros((2000, 2)), 100.0)
+    with pytest.raises(ValueError, match="too short"):
+        step_band(np.zeros((500, 3)), np.zeros((500, 3)), 100.0)
+    with pytest.raises(ValueError, match="under 5 s"):
+        step_band(np.zeros((2000, 3)), np.zeros((2000, 3)), 100.0)  # standing still

@@ -84,6 +84,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--pendulum-phases", choices=("uniform", "gait"), default=SimConfig.pendulum_phases,
                    help="shift placement/subject: the simulator's swing / pocket / bag pendulum phases (imot "
                         f"simulate; default {SimConfig.pendulum_phases})")
+    p.add_argument("--step-dynamics", choices=("oxiod", "v3"), default=SimConfig.step_dynamics,
+                   help="shift placement/subject: the simulator's step-rate motion (imot simulate; default "
+                        f"{SimConfig.step_dynamics})")
     p.add_argument("--folds", nargs="+", default=None,
                    help="shift placement/subject: which placements or subject numbers to leave out (default all)")
     p.add_argument("--no-eval-plots", action="store_true", help="skip per-sequence plots in evaluation folders")
@@ -281,7 +284,8 @@ def _shift(args: argparse.Namespace, settings: object) -> int:
     s = ShiftSettings(kind=args.kind, out=args.out, methods=list(args.methods or DEFAULT_METHODS), runs=runs,
                       dataset=args.dataset or "", root=args.root, lists=dict(settings.lists),
                       subjects=args.subjects, minutes=args.minutes, rate_hz=args.rate or 100.0,
-                      pendulum_phases=args.pendulum_phases, folds=args.folds, base=settings)
+                      pendulum_phases=args.pendulum_phases, step_dynamics=args.step_dynamics, folds=args.folds,
+                      base=settings)
     try:
         return run_shift(s)
     except KeyboardInterrupt:

@@ -35,6 +35,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--pendulum-phases", choices=("uniform", "gait"), default=d.pendulum_phases,
                    help="swing / pocket / bag pendulum phases: locked to the gait (default) or drawn uniformly per "
                         "recording, as the simulator's version 1 did (docs/results/robustness/README.md)")
+    p.add_argument("--step-dynamics", choices=("oxiod", "v3"), default=d.step_dynamics,
+                   help="the step-rate motion: measured on OxIOD's handheld and trolley walks (default, the "
+                        "simulator's version 4) or versions 1-3's (with --pendulum-phases uniform: version 1; "
+                        "gait: version 3)")
     p.add_argument("--placement-plan", choices=("random", "balanced"), default=d.placement_plan,
                    help="each recording's placement drawn at random (default) or taken in turn within each split, "
                         "so every split with enough recordings holds every placement")
@@ -47,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
                         recordings_per_subject=args.recordings_per_subject, rate_hz=args.rate,
                         placements=tuple(args.placements), placement_change_prob=args.change_prob,
                         noise=not args.no_noise, seed=args.seed, pendulum_phases=args.pendulum_phases,
-                        placement_plan=args.placement_plan)
+                        placement_plan=args.placement_plan, step_dynamics=args.step_dynamics)
     from imot.fileio import check_output_dir
 
     check_output_dir(args.out, option="--out")

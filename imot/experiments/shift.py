@@ -77,6 +77,7 @@ class ShiftSettings:
     minutes: float = 1.0  # placement / subject: minutes of each walk
     rate_hz: float = 100.0
     pendulum_phases: str = "gait"  # placement / subject: SimConfig.pendulum_phases of the simulated walks
+    step_dynamics: str = "oxiod"  # placement / subject: SimConfig.step_dynamics of the simulated walks
     folds: list[str] | None = None  # placement / subject: which to leave out (default all)
     base: ExperimentSettings | None = None  # budget, epochs, device, overrides, ... for every learned run
 
@@ -121,10 +122,11 @@ def label_of(m: Method) -> str:
 
 
 def simulate_walks(folder: Path, subjects: int, minutes: float, rate_hz: float, seed: int,
-                   pendulum_phases: str = "gait") -> list[dict[str, Any]]:
+                   pendulum_phases: str = "gait", step_dynamics: str = "oxiod") -> list[dict[str, Any]]:
     """Every subject walks ``minutes`` with every placement (no change within a walk); reused when present.
-    ``pendulum_phases`` is the simulator's (``SimConfig``); the walks' index records it unless it is "uniform",
-    so folders simulated before the option existed (all uniform) are reused for "uniform" and only for it."""
+    ``pendulum_phases`` and ``step_dynamics`` are the simulator's (``SimConfig``); the walks' index records each
+    unless it has its oldest value ("uniform", "v3"), so folders simulated before an option existed are reused
+    for that value and only for it."""
     from imot.data.simulator import SimConfig
     from imot.data.simulator.config import PLACEMENTS
     from imot.data.simulator.recording import simulate_recording
@@ -135,13 +137,16 @@ def simulate_walks(folder: Path, subjects: int, minutes: float, rate_hz: float, 
     wanted: dict[str, Any] = {"subjects": subjects, "minutes": minutes, "rate_hz": rate_hz, "seed": seed}
     if pendulum_phases != "uniform":
         wanted["pendulum_phases"] = pendulum_phases
+    if step_dynamics != "v3":
+        wanted["step_dynamics"] = step_dynamics
     if index.exists():
         doc = json.loads(index.read_text())
         if doc.get("settings") == wanted:
             return doc["walks"]
         raise DataError(folder, f"holds simulated walks of other settings {doc.get('settings')}; choose another --out")
     cfg = SimConfig(subjects=subjects, minutes_per_subject=minutes * len(PLACEMENTS),
-                    recordings_per_subject=len(PLACEMENTS), rate_hz=rate_hz, seed=seed, pendulum_phases=pendulum_phases)
+                    recordings_per_subject=len(PLACEMENTS), rate_hz=rate_hz, seed=seed, pendulum_phases=pendulum_phases,
+                    step_dynamics=step_dynamics)
     walks = []
     for s in range(subjects):
         for r, placement in enumerate(PLACEMENTS, 1):
@@ -265,7 +270,7 @@ def run_folds(s: ShiftSettings) -> list[Path]:
     methods = [parse_method(t) for t in s.methods]
     seed = s.base.seed if s.base else 0
     sim = s.out / "sim"
-    walks = simulate_walks(sim, s.subjects, s.minutes, s.rate_hz, seed, s.pendulum_phases)
+    walks = simulate_walks(sim, s.subjects, s.minutes, s.rate_hz, seed, s.pendulum_phases, s.step_dynamics)
     rows: dict[str, dict[str, dict[str, float]]] = {}
     for fold, lists in folds(walks, s.kind, s.folds).items():
         exp = Experiment(_fold_settings(s, sim, fold, lists))

@@ -34,6 +34,7 @@ class BodyState:
     gait: np.ndarray  # (N,) gait intensity
     theta: np.ndarray  # (N,) gait phase [rad], 2 pi per step
     path_xy: np.ndarray  # (N, 2) horizontal path without gait terms (what a trolley follows)
+    q_heading: np.ndarray  # (N, 4) the trunk's heading with its pelvis yaw, no pitch or roll (what carries a hand)
 
 
 def axis_quaternion(axis: int, angle: np.ndarray) -> np.ndarray:
@@ -79,10 +80,19 @@ def gait_phases(rng: np.random.Generator) -> np.ndarray:
     return centre + rng.normal(0.0, PHASE_SPREAD_RAD, size=8)
 
 
+#: The trunk's step-rate fore-aft surge, as a multiple of the subject's ``surge_m``, by
+#: ``SimConfig.step_dynamics``. A phone held in front moves fore and aft at 0.83-0.96 of its vertical step-band
+#: acceleration on OxIOD's three handheld training walks (benchmarks/sim_vs_real.py, "step band"); with the hand
+#: carrying the phone along the trunk's centre (placements.Placement.carried) the surge must be about 0.85 of the
+#: bounce for that: 11-22 mm (for a walker of 1.75 m) against the bounce's 12-22 mm, where versions 1-3 drew
+#: 6-12 mm (0.7-0.9 of the vertical, tests/test_simulator.py::test_the_step_band_matches_oxiods_phones).
+SURGE_SCALE = {"oxiod": 1.8, "v3": 1.0}
+
+
 class Walker:
     """A subject following a :class:`Plan`; ``state(t)`` evaluates the trunk at any times (vectorised)."""
 
-    def __init__(self, plan: Plan, subject: Subject, rng: np.random.Generator):
+    def __init__(self, plan: Plan, subject: Subject, rng: np.random.Generator, step_dynamics: str = "oxiod"):
         self.plan = plan
         self.subject = subject
         self.height_com = 0.55 * subject.height_m
@@ -96,6 +106,7 @@ class Walker:
         self.phase = control_spline(tau0, dt, plan.cadence).antiderivative()
         self.phi = gait_phases(rng)  # phases of the gait terms relative to the step phase
         self.heel_kappa = rng.uniform(6.0, 10.0)
+        self.surge_m = SURGE_SCALE[step_dynamics] * subject.surge_m
 
     def state(self, t: np.ndarray) -> BodyState:
         s = self.subject
@@ -108,7 +119,7 @@ class Walker:
         half = th / 2
         bounce = s.bounce_m * (np.cos(th) + s.asymmetry * np.cos(half + ph[0]))
         heel = s.heel_strike_m * np.exp(self.heel_kappa * (np.cos(th - ph[1]) - 1.0))
-        surge = s.surge_m * np.sin(th + ph[2])
+        surge = self.surge_m * np.sin(th + ph[2])
         sway = s.sway_m * np.sin(half + ph[3])
         d_body = g[:, None] * np.stack([surge, sway, bounce + heel], axis=1)
         q_yaw = rotations.yaw_quaternion(psi)
@@ -116,8 +127,6 @@ class Walker:
         yaw_osc = g * s.pelvis_yaw_rad * np.sin(half + ph[4])
         roll = g * s.trunk_roll_rad * np.sin(half + ph[5])
         pitch = g * s.trunk_pitch_rad * np.sin(th + ph[6])
-        q = rotations.multiply(
-            rotations.yaw_quaternion(psi + yaw_osc),
-            rotations.multiply(axis_quaternion(1, pitch), axis_quaternion(0, roll)),
-        )
-        return BodyState(pos=pos, q=q, heading=psi, gait=g, theta=th, path_xy=xy)
+        q_heading = rotations.yaw_quaternion(psi + yaw_osc)
+        q = rotations.multiply(q_heading, rotations.multiply(axis_quaternion(1, pitch), axis_quaternion(0, roll)))
+        return BodyState(pos=pos, q=q, heading=psi, gait=g, theta=th, path_xy=xy, q_heading=q_heading)

@@ -53,10 +53,21 @@ class SimConfig:
     #: (dataset.assign_placements), so a split with at least as many recordings as placements holds every one,
     #: and an unseen-subject test does not also test a placement no training walk had.
     placement_plan: Literal["random", "balanced"] = "random"
+    #: "oxiod" (the default since the simulator's version 4): the step-rate motion measured on OxIOD's handheld
+    #: and trolley training walks (benchmarks/sim_vs_real.py, "step band"): a held phone is carried along the
+    #: trunk's centre and heading (the trunk's pitch turns it without swinging it on a lever) and the trunk's
+    #: surge is 1.8 times versions 1-3's, so the phone moves fore and aft at 0.7-0.9 of its vertical step-band
+    #: acceleration, leading it (OxIOD 0.83-0.96, by 77-79 degrees); the pusher's steps reach a trolley fore and
+    #: aft at 0.45 of version 3's size and not vertically. "v3": versions 1-3's step motion, under which the
+    #: trunk's pitch cancelled the surge at the hand (0.1-0.3 of the vertical, the lead anywhere) and the trolley
+    #: bounced vertically five times as much as OxIOD's. Same random draws either way.
+    step_dynamics: Literal["oxiod", "v3"] = "oxiod"
 
     def __post_init__(self) -> None:
         if self.pendulum_phases not in ("uniform", "gait"):
             raise ValueError(f"pendulum_phases must be 'uniform' or 'gait', got {self.pendulum_phases!r}")
+        if self.step_dynamics not in ("oxiod", "v3"):
+            raise ValueError(f"step_dynamics must be 'oxiod' or 'v3', got {self.step_dynamics!r}")
         if self.placement_plan not in ("random", "balanced"):
             raise ValueError(f"placement_plan must be 'random' or 'balanced', got {self.placement_plan!r}")
         self.placements = tuple(self.placements)

@@ -26,7 +26,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from imot import rotations
-from imot.data.simulator.body import PHASE_SPREAD_RAD, BodyState, axis_quaternion
+from imot.data.simulator.body import PHASE_SPREAD_RAD, SURGE_SCALE, BodyState, axis_quaternion
 from imot.rotations import quaternion_rotvec, rotvec_quaternion
 
 #: Wobble amplitude per axis [deg] and whether the placement hangs from the trunk.
@@ -57,7 +57,8 @@ _PENDULUM_PHASES = {"swing": (0.0, 0.0), "pocket": (3.29, 0.85), "bag": (0.0, 1.
 #: (1.5-2.2 Hz) by the trunk's surge x_s (6-12 mm) swings by x_s / L * f^2 / (f^2 - f0^2), 1.1-1.3 x_s / L: about
 #: 0.9-1.8 degrees, so the bag stays nearly still in space fore and aft (it moves by -f0^2 / (f^2 - f0^2) x_s, a
 #: fifth of the surge, against it). The draw over :data:`BAG_DRAWN_DEG` (version 1's range, kept under the
-#: uniform phases) is mapped linearly onto this range, so the random draws stay the same.
+#: uniform phases) is mapped linearly onto this range, so the random draws stay the same. Under step dynamics
+#: "oxiod" (version 4) the surge, and with it the swing, is :data:`body.SURGE_SCALE` times larger.
 BAG_LOCKED_DEG = (0.9, 1.8)
 BAG_DRAWN_DEG = (2.0, 5.0)
 #: Which of the two terms is at half the step rate (the side of the body).
@@ -102,6 +103,8 @@ class Placement:
     phase: np.ndarray  # (4,) phases of pendulum terms relative to the gait phase
     amp: np.ndarray  # (4,) amplitudes of pendulum / vibration terms
     vib_freq: np.ndarray  # (6,) trolley vibration frequencies [Hz]
+    jolt_vertical: float = 0.5  # the trolley's vertical step jolt, as a share of its fore-aft one
+    carried: bool = False  # handheld under step_dynamics "oxiod": the hand carries the phone (see relative)
 
     @property
     def on_trolley(self) -> bool:
@@ -120,8 +123,10 @@ class Placement:
         half = th / 2
         wob = self.wobble(t)
         if self.name in ("handheld", "body"):
-            # the hand damps part of the trunk's rocking: a small counter-rotation, in phase with the step
-            return np.broadcast_to(self.offset, (n, 3)).copy(), rotations.multiply(self.base_q, wob)
+            off = np.broadcast_to(self.offset, (n, 3)).copy()
+            if self.carried:  # the offset turns with the trunk's heading only: in the trunk's frame, undo the rest
+                off = rotations.rotate(rotations.multiply(rotations.conjugate(body.q), body.q_heading), off)
+            return off, rotations.multiply(self.base_q, wob)
         if self.name in ("swing", "pocket"):
             amp, length = (arm_swing, 0.62) if self.name == "swing" else (thigh_swing, 0.22)
             alpha = g * (amp * np.sin(half + self.phase[0]) + self.amp[0] * np.sin(th + self.phase[1]))
@@ -143,15 +148,34 @@ class Placement:
         x = g * self.amp[1] * (w * np.cos(vib_arg + 1.0)).sum(axis=1)
         # the pusher's steps jolt the trolley at the step rate (fore-aft and vertical)
         x = x + g * self.amp[3] * np.sin(th + self.phase[1])
-        z = z + g * 0.5 * self.amp[3] * np.sin(th + self.phase[2])
+        z = z + g * self.jolt_vertical * self.amp[3] * np.sin(th + self.phase[2])
         off = self.offset + np.stack([x, np.zeros(n), z], axis=1)
         tilt = g[:, None] * self.amp[2] * np.stack([np.sin(vib_arg[:, 0]), np.sin(vib_arg[:, 1]), np.zeros(n)], 1)
         return off, rotations.multiply(self.base_q, rotations.multiply(wob, rotvec_quaternion(tilt)))
 
 
-def make_placement(name: str, rng: np.random.Generator, rate_hz: float = 200.0, locked: bool = False) -> Placement:
+# A held phone under ``SimConfig.step_dynamics="oxiod"``: the arm carries it along with the trunk's centre and
+# heading, so the trunk's pitch and roll turn it but do not swing it about the centre of mass on a 0.3 m lever.
+# Measured on OxIOD's three handheld training walks (realism.step_band): the phone's pitch rate about the axis
+# to the left of the walking direction leads the vertical step-band acceleration by 149-167 degrees, as the
+# simulated trunk's pitch does (155-172 in version 3, 180-200 carried), while its fore-aft acceleration leads
+# the vertical by 77-79 degrees at 0.83-0.96 of its size, which the rigid lever of versions 1-3 cancelled
+# (0.1-0.3 of it, the lead anywhere); carried, 0.7-0.9 and 63-112 degrees. (The test walk: 0.74, 78, 167.)
+
+#: The trolley's step jolts under ``SimConfig.step_dynamics="oxiod"``: (share of version 3's fore-aft size,
+#: vertical share of the fore-aft). On OxIOD's six trolley training and validation walks the phone's step-band
+#: acceleration is 0.042-0.068 m/s^2 RMS fore and aft and 0.009-0.011 vertically (the sensor's floor: the
+#: pusher pushes horizontally; the test walk 0.047 and 0.012); version 3's jolts gave 0.07-0.16 and 0.03-0.08,
+#: these 0.06-0.07 and 0.003 (realism.step_band, benchmarks/sim_vs_real.py).
+TROLLEY_JOLT_OXIOD = (0.45, 0.0)
+
+
+def make_placement(name: str, rng: np.random.Generator, rate_hz: float = 200.0, locked: bool = False,
+                   step_dynamics: str = "oxiod") -> Placement:
     """Draw one placement's parameters for a recording (vibration under 0.15 x ``rate_hz``, see sensors);
-    ``locked``: the pendulum phases locked to the gait (:func:`pendulum_phases`) instead of uniform."""
+    ``locked``: the pendulum phases locked to the gait (:func:`pendulum_phases`) instead of uniform;
+    ``step_dynamics``: ``SimConfig.step_dynamics`` (a held phone carried, ``Placement.carried``; the trolley's
+    step jolts, :data:`TROLLEY_JOLT_OXIOD`)."""
     u = rng.uniform
     if name == "handheld":
         beta = np.deg2rad(u(20.0, 45.0))
@@ -185,11 +209,17 @@ def make_placement(name: str, rng: np.random.Generator, rate_hz: float = 200.0, 
         "bag": [np.deg2rad(u(*BAG_DRAWN_DEG)), np.deg2rad(u(3, 8)), 0.0, 0.0],
         "trolley": [u(0.3, 0.5), u(0.05, 0.15), np.deg2rad(u(0.1, 0.3)), u(0.0015, 0.003)],
     }.get(name, [0.0, 0.0, 0.0, 0.0])
-    if locked and name == "bag":  # the same draw, on a passive pendulum's range
+    if locked and name == "bag":  # the same draw, on a passive pendulum's range (in proportion to the surge)
         (lo, hi), (a, b) = np.deg2rad(BAG_LOCKED_DEG), np.deg2rad(BAG_DRAWN_DEG)
-        pend[0] = lo + (pend[0] - a) / (b - a) * (hi - lo)
+        pend[0] = (lo + (pend[0] - a) / (b - a) * (hi - lo)) * SURGE_SCALE[step_dynamics]
     wobble_freq, wobble_phase = u(0.05, 0.6, size=(3, 3)), u(0, 2 * np.pi, size=(3, 3))
     phases = u(0, 2 * np.pi, size=4)  # drawn whatever ``locked`` says, so no other draw depends on it
+    jolt_vertical = 0.5
+    if step_dynamics not in ("oxiod", "v3"):
+        raise ValueError(f"step_dynamics must be 'oxiod' or 'v3', got {step_dynamics!r}")
+    if name == "trolley" and step_dynamics == "oxiod":
+        pend[3] *= TROLLEY_JOLT_OXIOD[0]
+        jolt_vertical = TROLLEY_JOLT_OXIOD[1]
     return Placement(
         name=name,
         base_q=base,
@@ -201,6 +231,8 @@ def make_placement(name: str, rng: np.random.Generator, rate_hz: float = 200.0, 
         amp=np.asarray(pend, dtype=np.float64),
         # wheel vibration: 8-30 Hz, kept well below Nyquist at low rates (0.1-0.15 x rate at 50 Hz)
         vib_freq=u(min(8.0, 0.1 * rate_hz), min(30.0, 0.15 * rate_hz), size=6),
+        jolt_vertical=jolt_vertical,
+        carried=name == "handheld" and step_dynamics == "oxiod",
     )
 
 

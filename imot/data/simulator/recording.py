@@ -22,9 +22,11 @@ from imot.data.simulator.planner import Plan, control_spline, plan_path
 from imot.data.simulator.sensors import DeviceModel, measure, sample_device, true_kinematics, true_kinematics_exact
 
 TROLLEY_HEIGHT_M = 0.95
-#: info.json's simulator version by pendulum phases: 1 drew them uniformly, 3 locks them to the gait with a
-#: passive pendulum's bag (2, at commit 16c0f5c only, locked them with version 1's bag amplitudes).
-SIMULATOR_VERSION = {"uniform": 1, "gait": 3}
+#: info.json's simulator version by (pendulum phases, step dynamics): 1 drew the phases uniformly, 3 locks them
+#: to the gait with a passive pendulum's bag (2, at commit 16c0f5c only, locked them with version 1's bag
+#: amplitudes), 4 adds the step motion measured on OxIOD (SimConfig.step_dynamics). Other mixes have no
+#: number (None); info.json records both settings whatever the version.
+SIMULATOR_VERSION = {("uniform", "v3"): 1, ("gait", "v3"): 3, ("gait", "oxiod"): 4}
 BLEND_S = 2.0  # duration of a placement change
 
 
@@ -158,8 +160,9 @@ def _info(name: str, subject: int, recording: int, cfg: SimConfig, seed: int, su
         "placement_change_blend_s": BLEND_S if len(timeline) > 1 else 0.0,
         "environment": {"kind": env, "half_size_m": list(plan.half_size)},
         "simulator": {
-            "version": SIMULATOR_VERSION[cfg.pendulum_phases],
+            "version": SIMULATOR_VERSION.get((cfg.pendulum_phases, cfg.step_dynamics)),
             "pendulum_phases": cfg.pendulum_phases,
+            "step_dynamics": cfg.step_dynamics,
             "placement_plan": cfg.placement_plan,
             "seed": seed,
             "noise": cfg.noise,
@@ -193,10 +196,10 @@ def simulate_recording(config: SimConfig | None = None, subject: int = 0, record
     first, change_to = _placement_names(cfg, rng, placement, change_to)
     env = environment or str(rng.choice(list(cfg.environments)))
     plan = plan_path(duration_s, subj, rng, environment=env, trolley=first == "trolley")
-    walker = Walker(plan, subj, rng)
+    walker = Walker(plan, subj, rng, cfg.step_dynamics)
     locked = cfg.pendulum_phases == "gait"
-    pl_a = make_placement(first, rng, cfg.rate_hz, locked)
-    pl_b = make_placement(change_to, rng, cfg.rate_hz, locked) if change_to != first else None
+    pl_a = make_placement(first, rng, cfg.rate_hz, locked, cfg.step_dynamics)
+    pl_b = make_placement(change_to, rng, cfg.rate_hz, locked, cfg.step_dynamics) if change_to != first else None
     t_switch = float(rng.uniform(0.35, 0.65) * duration_s) if pl_b is not None else None
     n = int(round(duration_s * cfg.rate_hz))
     rel_t = np.arange(n) / cfg.rate_hz

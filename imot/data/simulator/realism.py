@@ -1,0 +1,79 @@
+"""Statistics that compare a simulated walk with a real one (benchmarks/sim_vs_real.py, the simulator's tests).
+
+The step band: a network tells forward from backward by how the phone moves fore and aft against how it moves
+up and down at the step rate (walking is an inverted pendulum: the centre of mass is fastest at its lowest
+point), so the simulator must get that relation right, not just the overall acceleration level.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.signal import butter, hilbert, sosfiltfilt
+
+#: Half width [Hz] of the band about the step frequency.
+STEP_BAND_HALF_HZ = 0.3
+#: Below this speed [m/s] a stretch counts as standing, not walking.
+MOVING_SPEED = 0.3
+
+
+@dataclass(frozen=True)
+class StepBand:
+    """A walk's step-band acceleration (global frame, gravity removed), over the stretches it moves."""
+
+    step_hz: float  # the strongest vertical frequency in 1.0-2.6 Hz
+    fore_aft_rms: float  # along the direction of travel [m/s^2]
+    vertical_rms: float  # [m/s^2]
+    phase_deg: float  # how far the fore-aft acceleration leads the vertical one, in (-180, 180]
+    coherence: float  # |mean of the analytic signals' product| over their RMS product: 1 = a fixed relation
+    pitch_lead_deg: float | None = None  # how far the pitch rate (about the left axis) leads the vertical
+
+    @property
+    def ratio(self) -> float:
+        return self.fore_aft_rms / self.vertical_rms
+
+
+def _lead_deg(h_a: np.ndarray, h_b: np.ndarray) -> float:
+    return float(np.degrees(np.angle(np.mean(h_a * np.conj(h_b)))))
+
+
+def step_band(acc: np.ndarray, pos: np.ndarray, rate_hz: float, gyro: np.ndarray | None = None) -> StepBand:
+    """``acc``: (N, 3) acceleration in the global frame, z up, gravity removed; ``pos``: (N, 3) positions [m]
+    (only their horizontal direction of travel is used, low-passed at 0.5 Hz to leave out the gait itself);
+    ``gyro``: optional (N, 3) angular rate in the global frame, for the pitch rate's lead."""
+    acc, pos = np.asarray(acc, dtype=np.float64), np.asarray(pos, dtype=np.float64)
+    if acc.ndim != 2 or acc.shape[1] != 3 or pos.shape != acc.shape:
+        raise ValueError(f"acc and pos must both be (N, 3), got {acc.shape} and {pos.shape}")
+    if acc.shape[0] < 10 * rate_hz:
+        raise ValueError(f"a walk of {acc.shape[0] / rate_hz:.1f} s is too short for the step band (at least 10 s)")
+    low = butter(2, 0.5, "low", fs=rate_hz, output="sos")
+    vel = sosfiltfilt(low, np.gradient(pos[:, :2], 1.0 / rate_hz, axis=0), axis=0)
+    speed = np.linalg.norm(vel, axis=1)
+    moving = speed > MOVING_SPEED
+    if moving.sum() < 5 * rate_hz:
+        raise ValueError("the walk moves faster than 0.3 m/s for under 5 s: no step band to measure")
+    ahead = vel / np.maximum(speed[:, None], 1e-9)
+    vertical = acc[:, 2] - acc[:, 2].mean()
+    freq = np.fft.rfftfreq(vertical.size, 1.0 / rate_hz)
+    power = np.abs(np.fft.rfft(vertical)) ** 2
+    band = (freq > 1.0) & (freq < 2.6)
+    f0 = float(freq[band][np.argmax(power[band])])
+    bp = butter(2, [f0 - STEP_BAND_HALF_HZ, f0 + STEP_BAND_HALF_HZ], "band", fs=rate_hz, output="sos")
+    filtered = sosfiltfilt(bp, acc, axis=0)
+    fore_aft, up = (filtered[:, :2] * ahead).sum(axis=1), filtered[:, 2]
+    h_fa, h_up = hilbert(fore_aft)[moving], hilbert(up)[moving]
+    fore_aft, up = fore_aft[moving], up[moving]
+    cross = np.mean(h_fa * np.conj(h_up))
+    coherence = float(np.abs(cross) / np.sqrt(np.mean(np.abs(h_fa) ** 2) * np.mean(np.abs(h_up) ** 2)))
+    pitch_lead = None
+    if gyro is not None:
+        gyro = np.asarray(gyro, dtype=np.float64)
+        if gyro.shape != acc.shape:
+            raise ValueError(f"gyro must be (N, 3) like acc, got {gyro.shape}")
+        left = np.stack([-ahead[:, 1], ahead[:, 0]], axis=1)
+        pitch_rate = (sosfiltfilt(bp, gyro[:, :2], axis=0) * left).sum(axis=1)
+        pitch_lead = _lead_deg(hilbert(pitch_rate)[moving], h_up)
+    return StepBand(step_hz=f0, fore_aft_rms=float(np.sqrt(np.mean(fore_aft**2))),
+                    vertical_rms=float(np.sqrt(np.mean(up**2))), phase_deg=float(np.degrees(np.angle(cross))),
+                    coherence=coherence, pitch_lead_deg=pitch_lead)
