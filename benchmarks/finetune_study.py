@@ -3,8 +3,9 @@
 Each arm trains iMoT configuration i (imot.training.recipe.IMOT_I, with sensor augmentation) on the same two
 OxIOD training walks for the same CPU budget, one from random weights and one from a network pre-trained on
 simulated walks (``--pretrained RUN``, e.g. the ``pretrain`` folder of ``imot recipe``); both keep the
-best-validation checkpoint (trolley/data2/5) and are scored on the test list. Prints a markdown table with the
-mean and std over seeds. Reuses finished runs.
+best-validation checkpoint (trolley/data2/5) and are scored on the test list and the validation walk, as
+trained and with ``--tta-rotations K`` turns (default 4). Prints a markdown table with the mean and std over
+seeds. Reuses finished runs and scores (a row written before a score existed gets it added).
 
     python benchmarks/finetune_study.py --pretrained RECIPE/pretrain --out results/finetune --seeds 0 1 2
 """
@@ -20,7 +21,12 @@ from pathlib import Path
 TWO_WALKS = ("handheld/data1/2", "trolley/data2/1")
 
 
-def run_arm(arm: str, seed: int, args: argparse.Namespace, lists: dict[str, Path]) -> float:
+def _scores(k: int) -> tuple[str, ...]:
+    return ("test_ate", "val_ate") if k == 1 else (f"test_ate_k{k}", f"val_ate_k{k}")
+
+
+def run_arm(arm: str, seed: int, args: argparse.Namespace, lists: dict[str, Path]) -> dict:
+    """Train one arm (unless done) and score it; returns its row (row.json)."""
     from imot.config import DataConfig
     from imot.data.registry import read_sequence
     from imot.data.splits import resolve_split
@@ -30,28 +36,38 @@ def run_arm(arm: str, seed: int, args: argparse.Namespace, lists: dict[str, Path
     from imot.training.recipe import IMOT_I, IMOT_I_TRAIN, SENSOR_AUGMENT
 
     folder = Path(args.out) / f"{arm}_s{seed}"
-    row = folder / "row.json"
-    if row.exists():
-        return float(json.loads(row.read_text())["test_ate"])
-    data = DataConfig(format="oxiod", root=args.root, train_list=str(lists["train"]), val_list=str(lists["val"]),
-                      cache_dir=args.cache_dir)
-    over = IMOT_I + IMOT_I_TRAIN + SENSOR_AUGMENT + [
-        f"train.seed={seed}", f"train.time_budget_min={args.budget}", "train.budget_clock=cpu",
-        f"train.threads={args.threads}", "train.device=cpu", "train.progress=false"]
-    if arm == "finetune":
-        from imot.training.checkpoint import resolve_checkpoint
-
-        over += [f"train.lr={args.finetune_lr}", f"train.init_from={resolve_checkpoint(args.pretrained).resolve()}"]
+    row_path = folder / "row.json"
+    row = json.loads(row_path.read_text()) if row_path.exists() else {}
+    ks = sorted({1, args.tta_rotations})
+    if all(key in row for k in ks for key in _scores(k)):
+        return row
     run = folder / "run"
     if not (run / "summary.json").exists():
+        data = DataConfig(format="oxiod", root=args.root, train_list=str(lists["train"]),
+                          val_list=str(lists["val"]), cache_dir=args.cache_dir)
+        over = IMOT_I + IMOT_I_TRAIN + SENSOR_AUGMENT + [
+            f"train.seed={seed}", f"train.time_budget_min={args.budget}", "train.budget_clock=cpu",
+            f"train.threads={args.threads}", "train.device=cpu", "train.progress=false"]
+        if arm == "finetune":
+            from imot.training.checkpoint import resolve_checkpoint
+
+            over += [f"train.lr={args.finetune_lr}",
+                     f"train.init_from={resolve_checkpoint(args.pretrained).resolve()}"]
         train(resolve_run_config("imot", "i", over, data=data), run, resume=(run / "config.json").exists())
-    seqs = [read_sequence(p, format="oxiod") for p in resolve_split(args.root, lists["test"])]
-    ev = evaluate_model(run, seqs, folder / "eval_test", dataset="oxiod", plots=False, device="cpu")
     summary = json.loads((run / "summary.json").read_text())
-    out = {"arm": arm, "seed": seed, "test_ate": ev["mean"]["ate"], "epochs": summary["epochs_done"],
-           "per_sequence": {k: v["ate"] for k, v in ev["sequences"].items()}}
-    row.write_text(json.dumps(out, indent=1))
-    return float(out["test_ate"])
+    row.update({"arm": arm, "seed": seed, "epochs": summary["epochs_done"]})
+    for k in ks:
+        for key, name in zip(_scores(k), ("test", "val"), strict=True):
+            if key in row:
+                continue
+            seqs = [read_sequence(p, format="oxiod") for p in resolve_split(args.root, lists[name])]
+            out = folder / (f"eval_{name}" if k == 1 else f"eval_{name}_k{k}")
+            ev = evaluate_model(run, seqs, out, dataset="oxiod", plots=False, device="cpu", tta_rotations=k)
+            row[key] = ev["mean"]["ate"]
+            if name == "test" and k == 1:
+                row["per_sequence"] = {s: v["ate"] for s, v in ev["sequences"].items()}
+    row_path.write_text(json.dumps(row, indent=1))
+    return row
 
 
 def main() -> None:
@@ -65,6 +81,7 @@ def main() -> None:
     ap.add_argument("--finetune-lr", type=float, default=3e-4)
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--arms", nargs="+", default=["scratch", "finetune"])
+    ap.add_argument("--tta-rotations", type=int, default=4, help="also score with this many turns (1: only as trained)")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--cache-dir", default=".imot_cache")
     args = ap.parse_args()
@@ -73,13 +90,18 @@ def main() -> None:
     (tmp / "train.txt").write_text("\n".join(TWO_WALKS) + "\n")
     lists = {"train": tmp / "train.txt", "val": Path(args.lists) / "val.txt",
              "test": Path(args.lists) / "test_unseen.txt"}
-    res = {arm: [run_arm(arm, s, args, lists) for s in args.seeds] for arm in args.arms}
-    print("| training on 2 OxIOD walks | seeds | test ATE [m] (mean ± std) | per seed |")
-    print("|---|---|---|---|")
-    for arm, v in res.items():
-        sd = statistics.stdev(v) if len(v) > 1 else 0.0
-        print(f"| {arm} | {len(v)} | {statistics.mean(v):.2f} ± {sd:.2f} | {', '.join(f'{x:.2f}' for x in v)} |")
-
+    rows = {arm: [run_arm(arm, s, args, lists) for s in args.seeds] for arm in args.arms}
+    keys = [key for k in sorted({1, args.tta_rotations}) for key in _scores(k)]
+    print(f"| training on 2 OxIOD walks | seeds | {' | '.join(f'{k} [m]' for k in keys)} | test ATE per seed |")
+    print("|---|---|" + "---|" * (len(keys) + 1))
+    for arm, arm_rows in rows.items():
+        cells = []
+        for key in keys:
+            v = [r[key] for r in arm_rows]
+            sd = statistics.stdev(v) if len(v) > 1 else 0.0
+            cells.append(f"{statistics.mean(v):.2f} ± {sd:.2f}")
+        per_seed = ", ".join(f"{r['test_ate']:.2f}" for r in arm_rows)
+        print(f"| {arm} | {len(arm_rows)} | {' | '.join(cells)} | {per_seed} |")
 
 if __name__ == "__main__":
     main()
