@@ -452,3 +452,7 @@ def test_step_band_refuses_what_it_cannot_measure():
         step_band(np.zeros((500, 3)), np.zeros((500, 3)), 100.0)
     with pytest.raises(ValueError, match="under 5 s"):
         step_band(np.zeros((2000, 3)), np.zeros((2000, 3)), 100.0)  # standing still
+    bad = np.zeros((2000, 3))
+    bad[7, 2] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        step_band(bad, np.zeros((2000, 3)), 100.0)

@@ -45,6 +45,8 @@ def step_band(acc: np.ndarray, pos: np.ndarray, rate_hz: float, gyro: np.ndarray
     acc, pos = np.asarray(acc, dtype=np.float64), np.asarray(pos, dtype=np.float64)
     if acc.ndim != 2 or acc.shape[1] != 3 or pos.shape != acc.shape:
         raise ValueError(f"acc and pos must both be (N, 3), got {acc.shape} and {pos.shape}")
+    if not (np.isfinite(acc).all() and np.isfinite(pos).all()):
+        raise ValueError("acc or pos holds NaN or infinite values: fill or cut them before measuring the step band")
     if acc.shape[0] < 10 * rate_hz:
         raise ValueError(f"a walk of {acc.shape[0] / rate_hz:.1f} s is too short for the step band (at least 10 s)")
     low = butter(2, 0.5, "low", fs=rate_hz, output="sos")
@@ -75,5 +77,5 @@ def step_band(acc: np.ndarray, pos: np.ndarray, rate_hz: float, gyro: np.ndarray
         pitch_rate = (sosfiltfilt(bp, gyro[:, :2], axis=0) * left).sum(axis=1)
         pitch_lead = _lead_deg(hilbert(pitch_rate)[moving], h_up)
     return StepBand(step_hz=f0, fore_aft_rms=float(np.sqrt(np.mean(fore_aft**2))),
-                    vertical_rms=float(np.sqrt(np.mean(up**2))), phase_deg=float(np.degrees(np.angle(cross))),
+                    vertical_rms=float(np.sqrt(np.mean(up**2))), phase_deg=_lead_deg(h_fa, h_up),
                     coherence=coherence, pitch_lead_deg=pitch_lead)
