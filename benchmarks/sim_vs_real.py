@@ -28,7 +28,8 @@ from imot import rotations
 from imot.data import read_sequence
 from imot.data.sequence import GRAVITY
 from imot.data.simulator import SimConfig, simulate_recording
-from imot.data.simulator.realism import step_band
+from imot.data.simulator.config import STEP_DYNAMICS
+from imot.data.simulator.realism import step_band, step_cycle
 
 RATE = 100.0
 
@@ -113,28 +114,6 @@ def sim_stats(placement: str, recordings: int, minutes: float, seed: int, step_d
     return out
 
 
-def step_cycle(acc_world: np.ndarray, pos: np.ndarray, rate: float, bins: int = 36) -> np.ndarray:
-    """(bins, 3) mean fore-aft, lateral (left) and vertical acceleration (0.5-12 Hz) over the step phase, whose 0
-    is the vertical step-band acceleration's peak; only where the walker moves."""
-    from scipy.signal import butter, hilbert, sosfiltfilt
-
-    from imot.data.simulator.realism import MOVING_SPEED, STEP_BAND_HALF_HZ
-
-    acc = acc_world - np.array([0.0, 0.0, GRAVITY])
-    f0 = step_band(acc, pos, rate).step_hz
-    vel = sosfiltfilt(butter(2, 0.5, "low", fs=rate, output="sos"), np.gradient(pos[:, :2], 1 / rate, axis=0), axis=0)
-    speed = np.linalg.norm(vel, axis=1)
-    ahead = vel / np.maximum(speed[:, None], 1e-9)
-    left = np.stack([-ahead[:, 1], ahead[:, 0]], axis=1)
-    band = butter(2, [f0 - STEP_BAND_HALF_HZ, f0 + STEP_BAND_HALF_HZ], "band", fs=rate, output="sos")
-    phase = np.angle(hilbert(sosfiltfilt(band, acc[:, 2])))
-    a = sosfiltfilt(butter(2, [0.5, 12.0], "band", fs=rate, output="sos"), acc, axis=0)
-    comp = np.stack([(a[:, :2] * ahead).sum(axis=1), (a[:, :2] * left).sum(axis=1), a[:, 2]], axis=1)
-    moving = speed > MOVING_SPEED
-    b = ((phase + np.pi) / (2 * np.pi) * bins).astype(int) % bins
-    return np.array([comp[moving & (b == i)].mean(axis=0) for i in range(bins)])
-
-
 def plot_step_cycles(files: list[Path], recordings: int, minutes: float, seed: int, out: Path) -> None:
     import matplotlib
 
@@ -148,13 +127,14 @@ def plot_step_cycles(files: list[Path], recordings: int, minutes: float, seed: i
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             seq = read_sequence(f, format="oxiod")
-        curves.append(("OxIOD handheld", "k", 2.0, step_cycle(rotations.rotate(seq.ori_gt, seq.acc), seq.pos, RATE)))
+        acc = rotations.rotate(seq.ori_gt, seq.acc) - np.array([0.0, 0.0, GRAVITY])
+        curves.append(("OxIOD handheld", "k", 2.0, step_cycle(acc, seq.pos, RATE)))
     for dyn, label, color in (("v3", "simulator version 3", "tab:blue"), ("oxiod", "version 4 (now)", "tab:red")):
         cfg = SimConfig(rate_hz=RATE, seed=seed, environments=("room",), step_dynamics=dyn)
         for i in range(recordings):
             rec = simulate_recording(cfg, subject=i, recording=1, duration_s=minutes * 60, placement="handheld",
                                      change_to="handheld")
-            acc = rotations.rotate(rec.truth["ori"], rec.streams["acce"])
+            acc = rotations.rotate(rec.truth["ori"], rec.streams["acce"]) - np.array([0.0, 0.0, GRAVITY])
             curves.append((label, color, 1.0, step_cycle(acc, rec.truth["pos"], RATE)))
     seen = set()
     for label, color, width, c in curves:
@@ -195,7 +175,7 @@ def main() -> None:
     ap.add_argument("--minutes", type=float, default=2.0)
     ap.add_argument("--recordings", type=int, default=6)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--step-dynamics", choices=("oxiod", "v3"), default=SimConfig.step_dynamics,
+    ap.add_argument("--step-dynamics", choices=STEP_DYNAMICS, default=SimConfig.step_dynamics,
                     help="the simulator's step-rate motion (SimConfig.step_dynamics)")
     ap.add_argument("--plot", type=Path, default=None, help="also plot the handheld step cycle to this PNG")
     args = ap.parse_args()

@@ -443,6 +443,26 @@ def test_the_step_band_bounds_hold_every_oxiod_walk():
         assert (_handheld_ok(band) if path.parts[-4] == "handheld" else _trolley_ok(band)), (path, band)
 
 
+def test_the_step_cycle_has_its_vertical_peak_at_phase_zero():
+    """realism.step_cycle's phase convention (the vertical step-band peak at 0), and a held phone's fore-aft swing
+    as large as OxIOD's (peak to peak 1.98-2.16 m/s^2 on its four handheld walks; this walker 2.39) where
+    version 3's was a fifth of it (0.53)."""
+    from imot.data.simulator.realism import step_cycle
+
+    def cycle(step_dynamics: str) -> np.ndarray:
+        cfg = SimConfig(rate_hz=100.0, step_dynamics=step_dynamics, environments=("room",))
+        rec = simulate_recording(cfg, subject=1, recording=1, duration_s=40.0, placement="handheld",
+                                 change_to="handheld")
+        acc = rotations.rotate(rec.truth["ori"], rec.streams["acce"])
+        acc[:, 2] -= GRAVITY
+        return step_cycle(acc, rec.truth["pos"], 100.0)
+
+    now, old = cycle("oxiod"), cycle("v3")
+    assert now.shape == (36, 3)
+    assert abs(int(np.argmax(now[:, 2])) - 18) <= 3  # bin 18 holds phase 0
+    assert np.ptp(now[:, 0]) > 1.2 and np.ptp(old[:, 0]) < 0.6 * np.ptp(now[:, 0])
+
+
 def test_step_band_refuses_what_it_cannot_measure():
     from imot.data.simulator.realism import step_band
 

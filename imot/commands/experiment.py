@@ -23,7 +23,7 @@ import sys
 from pathlib import Path
 
 from imot.commands import _args
-from imot.data.simulator.config import SimConfig
+from imot.data.simulator.config import STEP_DYNAMICS, SimConfig
 from imot.errors import UsageError
 
 
@@ -84,7 +84,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--pendulum-phases", choices=("uniform", "gait"), default=SimConfig.pendulum_phases,
                    help="shift placement/subject: the simulator's swing / pocket / bag pendulum phases (imot "
                         f"simulate; default {SimConfig.pendulum_phases})")
-    p.add_argument("--step-dynamics", choices=("oxiod", "v3"), default=SimConfig.step_dynamics,
+    p.add_argument("--step-dynamics", choices=STEP_DYNAMICS, default=SimConfig.step_dynamics,
                    help="shift placement/subject: the simulator's step-rate motion (imot simulate; default "
                         f"{SimConfig.step_dynamics})")
     p.add_argument("--folds", nargs="+", default=None,

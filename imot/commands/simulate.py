@@ -8,6 +8,7 @@ from pathlib import Path
 
 from imot.commands import _args
 from imot.data.simulator import PLACEMENTS, SimConfig, assign_splits, simulate_dataset
+from imot.data.simulator.config import STEP_DYNAMICS
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -35,7 +36,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--pendulum-phases", choices=("uniform", "gait"), default=d.pendulum_phases,
                    help="swing / pocket / bag pendulum phases: locked to the gait (default) or drawn uniformly per "
                         "recording, as the simulator's version 1 did (docs/results/robustness/README.md)")
-    p.add_argument("--step-dynamics", choices=("oxiod", "v3"), default=d.step_dynamics,
+    p.add_argument("--step-dynamics", choices=STEP_DYNAMICS, default=d.step_dynamics,
                    help="the step-rate motion: measured on OxIOD's handheld and trolley walks (default, the "
                         "simulator's version 4) or versions 1-3's (with --pendulum-phases uniform: version 1; "
                         "gait: version 3)")

@@ -18,10 +18,10 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from imot.errors import UsageError
+from imot.fileio import atomic_write_text
 
 if TYPE_CHECKING:
     from imot.data.simulator import SimConfig
-from imot.fileio import atomic_write_text
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from imot import rotations
-from imot.data.simulator.config import Subject
+from imot.data.simulator.config import Subject, check_step_dynamics
 from imot.data.simulator.planner import Plan, control_spline
 
 
@@ -106,7 +106,7 @@ class Walker:
         self.phase = control_spline(tau0, dt, plan.cadence).antiderivative()
         self.phi = gait_phases(rng)  # phases of the gait terms relative to the step phase
         self.heel_kappa = rng.uniform(6.0, 10.0)
-        self.surge_m = SURGE_SCALE[step_dynamics] * subject.surge_m
+        self.surge_m = SURGE_SCALE[check_step_dynamics(step_dynamics)] * subject.surge_m
 
     def state(self, t: np.ndarray) -> BodyState:
         s = self.subject

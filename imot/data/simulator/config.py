@@ -16,6 +16,14 @@ import numpy as np
 #: Placements the simulator knows. "pocket" is a front trouser pocket (RIDI's "leg"), "swing" a phone held in a
 #: swinging hand, "body" a phone strapped to the chest.
 PLACEMENTS = ("handheld", "swing", "pocket", "bag", "body", "trolley")
+#: ``SimConfig.step_dynamics`` values: the step motion measured on OxIOD (version 4) or versions 1-3's.
+STEP_DYNAMICS = ("oxiod", "v3")
+
+
+def check_step_dynamics(value: str) -> str:
+    if value not in STEP_DYNAMICS:
+        raise ValueError(f"step_dynamics must be 'oxiod' or 'v3', got {value!r}")
+    return value
 
 
 @dataclass
@@ -66,8 +74,7 @@ class SimConfig:
     def __post_init__(self) -> None:
         if self.pendulum_phases not in ("uniform", "gait"):
             raise ValueError(f"pendulum_phases must be 'uniform' or 'gait', got {self.pendulum_phases!r}")
-        if self.step_dynamics not in ("oxiod", "v3"):
-            raise ValueError(f"step_dynamics must be 'oxiod' or 'v3', got {self.step_dynamics!r}")
+        check_step_dynamics(self.step_dynamics)
         if self.placement_plan not in ("random", "balanced"):
             raise ValueError(f"placement_plan must be 'random' or 'balanced', got {self.placement_plan!r}")
         self.placements = tuple(self.placements)

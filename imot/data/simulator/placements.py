@@ -27,6 +27,7 @@ from scipy.spatial.transform import Rotation
 
 from imot import rotations
 from imot.data.simulator.body import PHASE_SPREAD_RAD, SURGE_SCALE, BodyState, axis_quaternion
+from imot.data.simulator.config import check_step_dynamics
 from imot.rotations import quaternion_rotvec, rotvec_quaternion
 
 #: Wobble amplitude per axis [deg] and whether the placement hangs from the trunk.
@@ -176,6 +177,7 @@ def make_placement(name: str, rng: np.random.Generator, rate_hz: float = 200.0, 
     ``locked``: the pendulum phases locked to the gait (:func:`pendulum_phases`) instead of uniform;
     ``step_dynamics``: ``SimConfig.step_dynamics`` (a held phone carried, ``Placement.carried``; the trolley's
     step jolts, :data:`TROLLEY_JOLT_OXIOD`)."""
+    check_step_dynamics(step_dynamics)
     u = rng.uniform
     if name == "handheld":
         beta = np.deg2rad(u(20.0, 45.0))
@@ -215,8 +217,6 @@ def make_placement(name: str, rng: np.random.Generator, rate_hz: float = 200.0, 
     wobble_freq, wobble_phase = u(0.05, 0.6, size=(3, 3)), u(0, 2 * np.pi, size=(3, 3))
     phases = u(0, 2 * np.pi, size=4)  # drawn whatever ``locked`` says, so no other draw depends on it
     jolt_vertical = 0.5
-    if step_dynamics not in ("oxiod", "v3"):
-        raise ValueError(f"step_dynamics must be 'oxiod' or 'v3', got {step_dynamics!r}")
     if name == "trolley" and step_dynamics == "oxiod":
         pend[3] *= TROLLEY_JOLT_OXIOD[0]
         jolt_vertical = TROLLEY_JOLT_OXIOD[1]

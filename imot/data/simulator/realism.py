@@ -34,6 +34,19 @@ class StepBand:
         return self.fore_aft_rms / self.vertical_rms
 
 
+def travel(pos: np.ndarray, rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
+    """(N, 2) unit direction of travel and (N,) speed [m/s] from positions, low-passed at 0.5 Hz so the gait's
+    own oscillation is left out."""
+    low = butter(2, 0.5, "low", fs=rate_hz, output="sos")
+    vel = sosfiltfilt(low, np.gradient(pos[:, :2], 1.0 / rate_hz, axis=0), axis=0)
+    speed = np.linalg.norm(vel, axis=1)
+    return vel / np.maximum(speed[:, None], 1e-9), speed
+
+
+def _band(f0: float, rate_hz: float) -> np.ndarray:
+    return butter(2, [f0 - STEP_BAND_HALF_HZ, f0 + STEP_BAND_HALF_HZ], "band", fs=rate_hz, output="sos")
+
+
 def _lead_deg(h_a: np.ndarray, h_b: np.ndarray) -> float:
     return float(np.degrees(np.angle(np.mean(h_a * np.conj(h_b)))))
 
@@ -49,19 +62,16 @@ def step_band(acc: np.ndarray, pos: np.ndarray, rate_hz: float, gyro: np.ndarray
         raise ValueError("acc or pos holds NaN or infinite values: fill or cut them before measuring the step band")
     if acc.shape[0] < 10 * rate_hz:
         raise ValueError(f"a walk of {acc.shape[0] / rate_hz:.1f} s is too short for the step band (at least 10 s)")
-    low = butter(2, 0.5, "low", fs=rate_hz, output="sos")
-    vel = sosfiltfilt(low, np.gradient(pos[:, :2], 1.0 / rate_hz, axis=0), axis=0)
-    speed = np.linalg.norm(vel, axis=1)
+    ahead, speed = travel(pos, rate_hz)
     moving = speed > MOVING_SPEED
     if moving.sum() < 5 * rate_hz:
         raise ValueError("the walk moves faster than 0.3 m/s for under 5 s: no step band to measure")
-    ahead = vel / np.maximum(speed[:, None], 1e-9)
     vertical = acc[:, 2] - acc[:, 2].mean()
     freq = np.fft.rfftfreq(vertical.size, 1.0 / rate_hz)
     power = np.abs(np.fft.rfft(vertical)) ** 2
     band = (freq > 1.0) & (freq < 2.6)
     f0 = float(freq[band][np.argmax(power[band])])
-    bp = butter(2, [f0 - STEP_BAND_HALF_HZ, f0 + STEP_BAND_HALF_HZ], "band", fs=rate_hz, output="sos")
+    bp = _band(f0, rate_hz)
     filtered = sosfiltfilt(bp, acc, axis=0)
     fore_aft, up = (filtered[:, :2] * ahead).sum(axis=1), filtered[:, 2]
     h_fa, h_up = hilbert(fore_aft)[moving], hilbert(up)[moving]
@@ -79,3 +89,20 @@ def step_band(acc: np.ndarray, pos: np.ndarray, rate_hz: float, gyro: np.ndarray
     return StepBand(step_hz=f0, fore_aft_rms=float(np.sqrt(np.mean(fore_aft**2))),
                     vertical_rms=float(np.sqrt(np.mean(up**2))), phase_deg=_lead_deg(h_fa, h_up),
                     coherence=coherence, pitch_lead_deg=pitch_lead)
+
+
+def step_cycle(acc: np.ndarray, pos: np.ndarray, rate_hz: float, bins: int = 36) -> np.ndarray:
+    """(bins, 3) mean fore-aft, lateral (left) and vertical acceleration (0.5-12 Hz) over the step phase, whose
+    0 is the vertical step-band acceleration's peak, where the walker moves; ``acc`` as for :func:`step_band`."""
+    f0 = step_band(acc, pos, rate_hz).step_hz  # also checks the input
+    ahead, speed = travel(pos, rate_hz)
+    left = np.stack([-ahead[:, 1], ahead[:, 0]], axis=1)
+    phase = np.angle(hilbert(sosfiltfilt(_band(f0, rate_hz), acc[:, 2])))
+    a = sosfiltfilt(butter(2, [0.5, 12.0], "band", fs=rate_hz, output="sos"), acc, axis=0)
+    comp = np.stack([(a[:, :2] * ahead).sum(axis=1), (a[:, :2] * left).sum(axis=1), a[:, 2]], axis=1)
+    moving = speed > MOVING_SPEED
+    b = ((phase + np.pi) / (2 * np.pi) * bins).astype(int) % bins
+    sums = np.zeros((bins, 3))
+    np.add.at(sums, b[moving], comp[moving])
+    counts = np.bincount(b[moving], minlength=bins)[:, None]
+    return sums / np.maximum(counts, 1)
