@@ -41,6 +41,7 @@ import numpy as np
 
 from imot.data.errors import DataError
 from imot.data.shift import SensorShift, apply_shift
+from imot.data.simulator.config import SimConfig
 from imot.experiments.runner import Experiment, ExperimentSettings, MethodSpec, log, rel
 from imot.report.tables import markdown_table
 from imot.training.recipe import IMOT_I, IMOT_I_TRAIN, SENSOR_AUGMENT
@@ -76,8 +77,8 @@ class ShiftSettings:
     subjects: int = 6  # placement / subject: simulated walkers
     minutes: float = 1.0  # placement / subject: minutes of each walk
     rate_hz: float = 100.0
-    pendulum_phases: str = "gait"  # placement / subject: SimConfig.pendulum_phases of the simulated walks
-    step_dynamics: str = "oxiod"  # placement / subject: SimConfig.step_dynamics of the simulated walks
+    pendulum_phases: str = SimConfig.pendulum_phases  # placement / subject: the simulated walks' (SimConfig)
+    step_dynamics: str = SimConfig.step_dynamics  # placement / subject: the simulated walks' (SimConfig)
     folds: list[str] | None = None  # placement / subject: which to leave out (default all)
     base: ExperimentSettings | None = None  # budget, epochs, device, overrides, ... for every learned run
 
@@ -122,12 +123,12 @@ def label_of(m: Method) -> str:
 
 
 def simulate_walks(folder: Path, subjects: int, minutes: float, rate_hz: float, seed: int,
-                   pendulum_phases: str = "gait", step_dynamics: str = "oxiod") -> list[dict[str, Any]]:
+                   pendulum_phases: str = SimConfig.pendulum_phases, step_dynamics: str = SimConfig.step_dynamics
+                   ) -> list[dict[str, Any]]:
     """Every subject walks ``minutes`` with every placement (no change within a walk); reused when present.
     ``pendulum_phases`` and ``step_dynamics`` are the simulator's (``SimConfig``); the walks' index records each
     unless it has its oldest value ("uniform", "v3"), so folders simulated before an option existed are reused
     for that value and only for it."""
-    from imot.data.simulator import SimConfig
     from imot.data.simulator.config import PLACEMENTS
     from imot.data.simulator.recording import simulate_recording
     from imot.data.simulator.writer import write_ronin
