@@ -4,10 +4,14 @@ Each arm trains iMoT configuration i (imot.training.recipe.IMOT_I, with sensor a
 OxIOD training walks for the same CPU budget, one from random weights and one from a network pre-trained on
 simulated walks (``--pretrained RUN``, e.g. the ``pretrain`` folder of ``imot recipe``); both keep the
 best-validation checkpoint (trolley/data2/5) and are scored on the test list and the validation walk, as
-trained and with ``--tta-rotations K`` turns (default 4). Prints a markdown table with the mean and std over
-seeds. Reuses finished runs and scores (a row written before a score existed gets it added).
+trained and with ``--tta-rotations K`` turns (default 4). Two more arms mix simulated walks (``--sim DIR``, its
+``pretrain_train.txt`` or ``--sim-list``) into every epoch at ``--mix-share`` (co-training,
+:mod:`imot.data.mixed`): ``cotrain`` from random weights, ``replay`` from the pre-trained network. Prints a
+markdown table with the mean and std over seeds. Reuses finished runs and scores (a row written before a score
+existed gets it added).
 
     python benchmarks/finetune_study.py --pretrained RECIPE/pretrain --out results/finetune --seeds 0 1 2
+    python benchmarks/finetune_study.py --pretrained RECIPE/pretrain --sim RECIPE/sim --arms cotrain replay
 """
 
 from __future__ import annotations
@@ -48,11 +52,17 @@ def run_arm(arm: str, seed: int, args: argparse.Namespace, lists: dict[str, Path
         over = IMOT_I + IMOT_I_TRAIN + SENSOR_AUGMENT + [
             f"train.seed={seed}", f"train.time_budget_min={args.budget}", "train.budget_clock=cpu",
             f"train.threads={args.threads}", "train.device=cpu", "train.progress=false"]
-        if arm == "finetune":
+        if arm in ("finetune", "replay"):
             from imot.training.checkpoint import resolve_checkpoint
 
             over += [f"train.lr={args.finetune_lr}",
                      f"train.init_from={resolve_checkpoint(args.pretrained).resolve()}"]
+        if arm in ("cotrain", "replay"):
+            if not args.sim:
+                raise SystemExit(f"arm {arm} mixes simulated walks in: give --sim DIR")
+            sim_list = args.sim_list or str(Path(args.sim) / "pretrain_train.txt")
+            over += ["data.mix_format=ronin", f"data.mix_root={Path(args.sim).resolve()}",
+                     f"data.mix_list={Path(sim_list).resolve()}", f"data.mix_share={args.mix_share}"]
         train(resolve_run_config("imot", "i", over, data=data), run, resume=(run / "config.json").exists())
     summary = json.loads((run / "summary.json").read_text())
     row.update({"arm": arm, "seed": seed, "epochs": summary["epochs_done"]})
@@ -72,7 +82,7 @@ def run_arm(arm: str, seed: int, args: argparse.Namespace, lists: dict[str, Path
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--pretrained", required=True,
+    ap.add_argument("--pretrained", default="",
                     help="run folder (its best checkpoint) or checkpoint file of the simulator pre-training")
     ap.add_argument("--out", default="results/finetune")
     ap.add_argument("--root", default="../shared/data/oxiod")
@@ -80,11 +90,17 @@ def main() -> None:
     ap.add_argument("--budget", type=float, default=3.0, help="CPU minutes per arm")
     ap.add_argument("--finetune-lr", type=float, default=3e-4)
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    ap.add_argument("--arms", nargs="+", default=["scratch", "finetune"])
+    ap.add_argument("--arms", nargs="+", default=["scratch", "finetune"],
+                    choices=["scratch", "finetune", "cotrain", "replay"])
+    ap.add_argument("--sim", default="", help="simulated walks (imot simulate's folder) for cotrain and replay")
+    ap.add_argument("--sim-list", default="", help="their list (default SIM/pretrain_train.txt)")
+    ap.add_argument("--mix-share", type=float, default=0.5, help="share of each epoch's windows from --sim")
     ap.add_argument("--tta-rotations", type=int, default=4, help="also score with this many turns (1: only as trained)")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--cache-dir", default=".imot_cache")
     args = ap.parse_args()
+    if not args.pretrained and {"finetune", "replay"} & set(args.arms):
+        ap.error("arms finetune and replay start from --pretrained RUN_OR_CHECKPOINT")
     Path(args.out).mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp())
     (tmp / "train.txt").write_text("\n".join(TWO_WALKS) + "\n")

@@ -48,6 +48,13 @@ class DataConfig:
     cache_dir: str = ".imot_cache"
     reader_options: dict[str, Any] = field(default_factory=dict)
     window: WindowConfig = field(default_factory=WindowConfig)
+    # co-training (imot.data.mixed): windows of a second dataset (e.g. simulated walks) mixed into every
+    # training epoch, mix_share of its windows; the validation list stays the first dataset's. Off when mix_list
+    # is empty.
+    mix_format: str = "ronin"
+    mix_root: str = ""
+    mix_list: str = ""
+    mix_share: float = 0.5
 
 
 def _convert(value: str, tp: Any, key: str) -> Any:

@@ -257,3 +257,109 @@ def test_int8_packing_keeps_the_network_within_half_a_quantisation_step(tmp_path
     torch.save(raw, tmp_path / "bad.pt")
     with pytest.raises(CheckpointError, match="do not match their scales"):
         load_checkpoint(tmp_path / "bad.pt")
+
+
+# --- co-training (a second dataset mixed into every epoch) ----------------------------------------------------
+
+
+def _window_sets(rate_mix: float = 100.0):
+    from imot.data.mixed import MixedWindows
+
+    prim = WindowDataset([make_walk(400, seed=1, name="real")], 50, stride=10, random_yaw=True, seed=3)
+    mix = WindowDataset([make_walk(3000, seed=2, name="sim", rate=rate_mix)], 50, stride=10, seed=4)
+    return MixedWindows, prim, mix
+
+
+def test_mixed_windows_hold_every_real_window_and_a_share_drawn_anew_each_epoch():
+    mixed_cls, prim, mix = _window_sets()
+    ds = mixed_cls(prim, mix, share=0.75, seed=0)
+    n = len(prim)
+    assert len(ds) == n + 3 * n  # share 0.75: three mixed-in windows to each real one
+    every = np.arange(len(ds))
+    x, y = ds.get_batch(every)
+    xp, yp = prim.get_batch(np.arange(n))
+    np.testing.assert_array_equal(x[:n], xp)  # the real windows, each once, as the plain dataset gives them
+    np.testing.assert_array_equal(y[:n], yp)
+    # the rest are mix windows: each one equals some window of the mixed-in set, none repeated within the epoch
+    xm, _ = mix.get_batch(np.arange(len(mix)))
+    flat = {xm[i].tobytes(): i for i in range(len(mix))}
+    drawn = [flat[x[i].tobytes()] for i in range(n, len(ds))]
+    assert len(set(drawn)) == len(drawn) == 3 * n
+    # a shuffled batch gets each window in its own place
+    order = np.random.default_rng(0).permutation(len(ds))[:40]
+    xs, ys = ds.get_batch(order)
+    np.testing.assert_array_equal(xs, x[order])
+    np.testing.assert_array_equal(ys, y[order])
+    ds.set_epoch(1)
+    x1, _ = ds.get_batch(every)
+    drawn1 = [flat[x1[i].tobytes()] for i in range(n, len(ds))]
+    assert len(set(drawn1)) == len(drawn1) and set(drawn1) != set(drawn)  # another draw the next epoch
+    ds.set_epoch(0)
+    np.testing.assert_array_equal(ds.get_batch(every)[0], x)  # and the same one again: a resume repeats it
+
+
+def test_mixed_windows_refuse_another_rate_and_a_share_outside_0_1():
+    from imot.data.errors import DataError
+
+    mixed_cls, prim, mix = _window_sets(rate_mix=50.0)
+    with pytest.raises(DataError, match="sim.*50 Hz.*100 Hz"):
+        mixed_cls(prim, mix, share=0.5)
+    _, prim, mix = _window_sets()
+    with pytest.raises(ValueError, match="in \\(0, 1\\)"):
+        mixed_cls(prim, mix, share=1.0)
+
+
+def test_training_with_a_mix_list_draws_its_share_and_resumes_an_older_run_folder(tmp_path):
+    import json
+
+    from _training_synth import write_ronin_folder
+
+    from imot.errors import UsageError
+    from imot.training.checks import check_run_config
+
+    for i in range(2):
+        write_ronin_folder(tmp_path / "sim" / f"s{i}", make_walk(1500, seed=20 + i, name=f"s{i}"))
+    (tmp_path / "sim.txt").write_text("s0\ns1\n")
+    tr = [make_walk(800, seed=0, name="t0")]
+    mix = [f"data.mix_root={tmp_path / 'sim'}", f"data.mix_list={tmp_path / 'sim.txt'}", "data.mix_share=0.5"]
+    plain = train(resolve_run_config("tiny_mlp", overrides=QUICK + ["epochs=1"]), tmp_path / "plain",
+                  train_data=tr, val_data=tr)
+    cfg = resolve_run_config("tiny_mlp", overrides=QUICK + ["epochs=1"] + mix)
+    run = train(cfg, tmp_path / "mixed", train_data=tr, val_data=tr)
+    n_plain = json.loads((plain / "summary.json").read_text())["train_windows"]
+    assert json.loads((run / "summary.json").read_text())["train_windows"] == 2 * n_plain
+    # a run folder written before the mix settings existed resumes (the settings' defaults are no difference)
+    stored = json.loads((plain / "config.json").read_text())
+    for key in ("mix_format", "mix_root", "mix_list", "mix_share"):
+        del stored["data"][key]
+    (plain / "config.json").write_text(json.dumps(stored))
+    again = train(resolve_run_config("tiny_mlp", overrides=QUICK + ["epochs=2"]), plain, resume=True,
+                  train_data=tr, val_data=tr)
+    assert json.loads((again / "summary.json").read_text())["epochs_done"] == 2
+    with pytest.raises(UsageError, match="mix_share must be a number in \\(0, 1\\)"):
+        check_run_config(resolve_run_config("tiny_mlp", overrides=mix[:2] + ["data.mix_share=0"]))
+    with pytest.raises(UsageError, match="needs data.mix_root"):
+        check_run_config(resolve_run_config("tiny_mlp", overrides=mix[1:2]))
+
+
+def test_imot_train_takes_the_mix_from_its_options(tmp_path):
+    import json
+
+    from _training_synth import write_ronin_folder
+
+    from imot.cli import main as cli_main
+
+    write_ronin_folder(tmp_path / "real" / "r0", make_walk(800, seed=0, name="r0"))
+    (tmp_path / "real.txt").write_text("r0\n")
+    write_ronin_folder(tmp_path / "sim" / "s0", make_walk(3000, seed=20, name="s0"))
+    (tmp_path / "sim.txt").write_text("s0\n")
+    common = ["train", "--model", "tiny_mlp", "--dataset", "ronin", "--root", str(tmp_path / "real"),
+              "--train-list", str(tmp_path / "real.txt"), "--epochs", "1", "--quiet", "--cache-dir", "",
+              "--set", "threads=1"]
+    assert cli_main([*common, "--out", str(tmp_path / "plain")]) == 0
+    assert cli_main([*common, "--out", str(tmp_path / "run"), "--mix-root", str(tmp_path / "sim"),
+                     "--mix-list", str(tmp_path / "sim.txt"), "--mix-share", "0.25"]) == 0
+    data = json.loads((tmp_path / "run" / "config.json").read_text())["data"]
+    assert (data["mix_root"], data["mix_format"], data["mix_share"]) == (str(tmp_path / "sim"), "ronin", 0.25)
+    n = json.loads((tmp_path / "plain" / "summary.json").read_text())["train_windows"]
+    assert json.loads((tmp_path / "run" / "summary.json").read_text())["train_windows"] == n + round(n / 3)

@@ -40,6 +40,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--init-from", default=None, metavar="RUN_OR_CHECKPOINT",
                    help="start from the weights of another run (its best checkpoint) or checkpoint file of the same "
                    "architecture, e.g. simulator pre-training before fine-tuning on real data")
+    p.add_argument("--mix-root", default=None, metavar="DIR",
+                   help="co-training: a second dataset (e.g. imot simulate's folder) whose windows are mixed into "
+                   "every training epoch; the validation list stays --root's")
+    p.add_argument("--mix-list", default=None, metavar="LIST", help="its split list (names under --mix-root)")
+    p.add_argument("--mix-format", default=None, help="its reader format (default ronin, imot simulate's)")
+    p.add_argument("--mix-share", type=float, default=None, metavar="S",
+                   help="share of each epoch's training windows drawn from it, in (0, 1) (default 0.5)")
     p.add_argument("--seed", type=_args.seed, default=None, help=f"0 .. {_args.SEED_MAX}")
     p.add_argument("--device", type=_args.device, default=None, help="auto (default), cpu, cuda or cuda:N")
     p.add_argument("--amp", action="store_true", help="bf16 autocast")
@@ -90,6 +97,11 @@ def _data_config(args: argparse.Namespace) -> DataConfig:
         repl["cache_dir"] = args.cache_dir
     if args.skip_missing:
         repl["skip_missing"] = True
+    for key in ("mix_root", "mix_list", "mix_format"):
+        if getattr(args, key):
+            repl[key] = str(getattr(args, key))
+    if args.mix_share is not None:
+        repl["mix_share"] = args.mix_share
     return dataclasses.replace(d, **repl)
 
 
@@ -150,7 +162,8 @@ def run(args: argparse.Namespace) -> int:
 
     check_run_config(cfg)
     check_reader_options(cfg.data.format, cfg.data.reader_options, "data.reader_options")
-    check_output_dir(out, [cfg.data.root, cfg.data.train_list, cfg.data.val_list], "--out", writes=RUN_FILES)
+    check_output_dir(out, [cfg.data.root, cfg.data.train_list, cfg.data.val_list, cfg.data.mix_root,
+                           cfg.data.mix_list], "--out", writes=RUN_FILES)
     try:
         run_dir = train(cfg, out, resume=args.resume)
     except FloatingPointError as exc:  # the loss diverged: a setting to change, not a bug

@@ -107,5 +107,11 @@ def check_run_config(cfg: Any) -> None:
 
     check_train_config(cfg.train)
     check_window_config(cfg.data.window)
+    share = cfg.data.mix_share
+    if cfg.data.mix_list and not (_finite(share) and 0 < share < 1):
+        raise UsageError(f"data.mix_share must be a number in (0, 1) (the share of mixed-in training windows), "
+                         f"got {share!r}")
+    if cfg.data.mix_list and not cfg.data.mix_root:
+        raise UsageError("data.mix_list needs data.mix_root, the folder its names are under")
     check_device(cfg.train.device)
     check_model_config(build_model_config(cfg))

@@ -41,7 +41,7 @@ REMOVED_DATA_KEYS = {
 #: Fields that may differ when a run is resumed (they change how, not what, is trained).
 RESUMABLE_KEYS = {
     "train": {"epochs", "time_budget_min", "budget_clock", "device", "num_workers", "threads", "progress", "amp"},
-    "data": {"root", "cache_dir", "skip_missing"},
+    "data": {"root", "mix_root", "cache_dir", "skip_missing"},
 }
 
 

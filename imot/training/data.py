@@ -23,6 +23,19 @@ def load_split(data: DataConfig, list_file: str | Path, progress: bool = False) 
     return load_paths(data, paths, progress=progress)
 
 
+def load_mix(data: DataConfig, progress: bool = False) -> list[PreparedSequence]:
+    """The co-training sequences (``data.mix_list`` under ``data.mix_root``, read as ``data.mix_format``); none
+    when no mix list is set. The feature cache and the missing-file rule are the training data's."""
+    if not data.mix_list:
+        return []
+    if not data.mix_root:
+        raise DataError(data.mix_list, "a mix list (data.mix_list) needs its dataset root (data.mix_root)")
+    import dataclasses
+
+    mix = dataclasses.replace(data, format=data.mix_format, root=data.mix_root, reader_options={})
+    return load_split(mix, data.mix_list, progress=progress)
+
+
 def load_paths(data: DataConfig, paths: list[Path], progress: bool = False) -> list[PreparedSequence]:
     cache = FeatureCache(data.cache_dir) if data.cache_dir else None
     from imot.progress import progress_items

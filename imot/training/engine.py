@@ -53,6 +53,7 @@ from torch import nn
 from torch.utils.data import DataLoader, DistributedSampler, RandomSampler, SequentialSampler
 
 from imot.data.augment import SensorAugment
+from imot.data.mixed import MixedWindows
 from imot.data.windows import PreparedSequence, WindowDataset, collate_batch, prepare
 from imot.fileio import atomic_write_text, folder_lock
 from imot.training.checkpoint import (
@@ -361,12 +362,14 @@ def check_train_settings(tc: TrainConfig) -> None:
 
 def load_data(
     cfg: RunConfig, train_data: list[Any] | None, val_data: list[Any] | None, dist: DistInfo
-) -> tuple[list[PreparedSequence], list[PreparedSequence]]:
-    """(training, validation) sequences, given or read from ``cfg.data``'s lists.
+) -> tuple[list[PreparedSequence], list[PreparedSequence], list[PreparedSequence]]:
+    """(training, validation, mixed-in) sequences, given or read from ``cfg.data``'s lists.
 
-    Under DDP rank 0 reads first (filling the feature cache) while the other ranks wait; they then hit the cache.
+    The mixed-in ones (co-training, :mod:`imot.data.mixed`) are read from ``data.mix_list`` under
+    ``data.mix_root``; none when the list is empty. Under DDP rank 0 reads first (filling the feature cache)
+    while the other ranks wait; they then hit the cache.
     """
-    from imot.training.data import load_split
+    from imot.training.data import load_mix, load_split
 
     dist_on = dist.world > 1
     show = cfg.train.progress and dist.is_main
@@ -383,11 +386,12 @@ def load_data(
                                             if cfg.data.val_list else [])
     else:
         val_seqs = [prepare(s) for s in val_data]
+    mix_seqs = load_mix(cfg.data, progress=show)
     if dist_on and dist.is_main:
         import torch.distributed as td
 
         td.barrier()
-    return train_seqs, val_seqs
+    return train_seqs, val_seqs, mix_seqs
 
 
 def resolve_window(cfg: RunConfig, seqs: list[PreparedSequence]) -> RunConfig:
@@ -408,7 +412,8 @@ def read_resume_state(out: Path, cfg: RunConfig, cfg_dict: dict[str, Any]) -> di
         if stored.get("model") != cfg.model:
             raise CheckpointError(out, f"run folder holds a run of model {stored.get('model')!r}, not "
                                   f"{cfg.model!r}; choose a new --out folder")
-        diffs = config_differences(stored, cfg_dict)
+        # filled with this version's defaults, so that a setting added since (off by default) is no difference
+        diffs = config_differences(run_config_to_dict(run_config_from_dict(stored)), cfg_dict)
         if diffs:
             raise CheckpointError(out, "run folder was trained with another config; refusing to resume. "
                                   "Differences: " + "; ".join(diffs[:8]))
@@ -531,17 +536,18 @@ class _Loop:
     net: nn.Module  # ``model``, or its DDP wrapper
     opt: torch.optim.Optimizer
     sched: Any
-    train_ds: WindowDataset
+    train_ds: WindowDataset | MixedWindows
     val_ds: WindowDataset | None
     loader_kw: dict[str, Any]
     target_kind: str
 
 
 def _build(cfg: RunConfig, train_seqs: list[PreparedSequence], val_seqs: list[PreparedSequence],
-           device: torch.device, fresh: bool = True) -> _Loop:
+           device: torch.device, fresh: bool = True, mix_seqs: list[PreparedSequence] | None = None) -> _Loop:
     """Model, optimiser, scheduler and datasets; the model is built right after seeding (repeatable).
 
-    A ``fresh`` run (not a resume) with ``train.init_from`` starts from that checkpoint's weights.
+    A ``fresh`` run (not a resume) with ``train.init_from`` starts from that checkpoint's weights; ``mix_seqs``
+    are mixed into the training windows at ``data.mix_share`` (:class:`~imot.data.mixed.MixedWindows`).
     """
     from imot.models.registry import build_model
 
@@ -552,8 +558,13 @@ def _build(cfg: RunConfig, train_seqs: list[PreparedSequence], val_seqs: list[Pr
         initialise_from(model, tc.init_from, cfg)
     kind = getattr(model, "target_kind", "window")
     per_frame = kind == "frame" or w.per_frame_targets
-    train_ds = WindowDataset(train_seqs, cfg.window, w.stride, w.random_shift, w.random_yaw, per_frame, tc.seed,
-                             augment=SensorAugment.from_window_config(w))
+    augment = SensorAugment.from_window_config(w)
+    train_ds: WindowDataset | MixedWindows = WindowDataset(
+        train_seqs, cfg.window, w.stride, w.random_shift, w.random_yaw, per_frame, tc.seed, augment=augment)
+    if mix_seqs:
+        mix_ds = WindowDataset(mix_seqs, cfg.window, w.stride, w.random_shift, w.random_yaw, per_frame,
+                               tc.seed + 1, augment=augment)
+        train_ds = MixedWindows(train_ds, mix_ds, cfg.data.mix_share, tc.seed)
     val_ds = (WindowDataset(val_seqs, cfg.window, w.stride, 0, False, per_frame, tc.seed) if val_seqs else None)
     model.to(device)
     opt = torch.optim.Adam(model.parameters(), lr=tc.lr, weight_decay=tc.weight_decay)
@@ -738,11 +749,11 @@ def _fit(
     if _existing_run(out) and not resume:
         raise CheckpointError(out, "run folder already holds a run (checkpoint_last.pt); pass "
                               "--resume to continue it or choose a new --out folder")
-    train_seqs, val_seqs = load_data(cfg, train_data, val_data, dist)
-    cfg = resolve_window(cfg, train_seqs + val_seqs)
+    train_seqs, val_seqs, mix_seqs = load_data(cfg, train_data, val_data, dist)
+    cfg = resolve_window(cfg, train_seqs + val_seqs + mix_seqs)
     cfg_dict = run_config_to_dict(cfg)
     state = read_resume_state(out, cfg, cfg_dict) if resume and _existing_run(out) else None
-    loop = _build(cfg, train_seqs, val_seqs, device, fresh=state is None)
+    loop = _build(cfg, train_seqs, val_seqs, device, fresh=state is None, mix_seqs=mix_seqs)
     progress = Progress() if state is None else restore(state, loop.model, loop.opt, loop.sched)
     if progress.stop_reason == "early_stopping":
         if dist.is_main and cfg.train.progress:
