@@ -106,8 +106,11 @@ def ronin_stats(folder: Path) -> list[dict]:
     return [stats(gyro, acce - grav, grav, None, rate) | nan]
 
 
-def sim_stats(placement: str, recordings: int, minutes: float, seed: int, step_dynamics: str) -> list[dict]:
-    cfg = SimConfig(rate_hz=RATE, seed=seed, noise=True, environments=("room",), step_dynamics=step_dynamics)
+def sim_stats(placement: str, recordings: int, minutes: float, seed: int, step_dynamics: str,
+              pace: dict | None = None) -> list[dict]:
+    """``pace``: SimConfig's walker_cadence_hz / walker_step_ratio, when not the defaults."""
+    cfg = SimConfig(rate_hz=RATE, seed=seed, noise=True, environments=("room",), step_dynamics=step_dynamics,
+                    **(pace or {}))
     out = []
     for i in range(recordings):
         rec = simulate_recording(cfg, subject=i, recording=1, duration_s=minutes * 60, placement=placement,
@@ -193,13 +196,18 @@ def main() -> None:
     ap.add_argument("--plot", type=Path, default=None, help="also plot the handheld step cycle to this PNG")
     ap.add_argument("--sim-only", nargs="*", default=[], choices=[p for p in PLACEMENTS if p not in REAL],
                     help="also simulated placements that OxIOD's shared files lack (a column each, no real one)")
+    ap.add_argument("--walker-cadence", type=float, nargs=2, default=list(SimConfig.walker_cadence_hz),
+                    metavar=("LO", "HI"), help="the simulated walkers' cadence range (SimConfig.walker_cadence_hz)")
+    ap.add_argument("--walker-step-ratio", type=float, nargs=2, default=list(SimConfig.walker_step_ratio),
+                    metavar=("LO", "HI"), help="their step length over height (SimConfig.walker_step_ratio)")
     args = ap.parse_args()
+    pace = {"walker_cadence_hz": tuple(args.walker_cadence), "walker_step_ratio": tuple(args.walker_step_ratio)}
     if args.plot is not None:
         files = sorted((args.data / "handheld").glob("*/syn/imu*.csv"))
         plot_step_cycles(files, min(args.recordings, 3), args.minutes, args.seed, args.plot)
     cols = {}
     for mode in REAL:
-        cols[f"sim {mode}"] = _agg(sim_stats(mode, args.recordings, args.minutes, args.seed, args.step_dynamics))
+        cols[f"sim {mode}"] = _agg(sim_stats(mode, args.recordings, args.minutes, args.seed, args.step_dynamics, pace))
         files = sorted((args.data / mode).glob("*/syn/imu*.csv"))
         if files:
             cols[f"OxIOD {mode}"] = _agg(oxiod_stats(files))
@@ -223,7 +231,7 @@ def main() -> None:
     if (ronin / "data.hdf5").is_file():
         cols["RoNIN walk"] = _agg(ronin_stats(ronin))
     for mode in args.sim_only:
-        cols[f"sim {mode}"] = _agg(sim_stats(mode, args.recordings, args.minutes, args.seed, args.step_dynamics))
+        cols[f"sim {mode}"] = _agg(sim_stats(mode, args.recordings, args.minutes, args.seed, args.step_dynamics, pace))
     order = [c for c in ("sim handheld", "OxIOD handheld", "RoNIN walk", "sim trolley", "OxIOD trolley") if c in cols]
     order += [f"sim {mode}" for mode in args.sim_only]
     print(f"{'statistic':<28}" + "".join(f"{c:>20}" for c in order))

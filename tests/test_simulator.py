@@ -242,6 +242,41 @@ def test_cli_writes_dataset(tmp_path, capsys):
     assert "not a folder" in capsys.readouterr().err
 
 
+def test_the_walkers_pace_moves_the_same_draws_within_its_ranges_and_is_recorded(tmp_path):
+    """``walker_cadence_hz`` / ``walker_step_ratio`` place each walker's cadence and step length within other ranges
+    at the same relative position (every other parameter the same draw), so a narrower, slower pace walks slower;
+    the ranges go into info.json, and a range outside its bounds or upside down is refused."""
+    from imot.data.simulator.config import sample_subject
+
+    slow_pace = {"cadence_hz": (1.45, 1.6), "step_ratio": (0.41, 0.44)}
+    for k in range(8):
+        base, slow = sample_subject(k, seed=5), sample_subject(k, seed=5, **slow_pace)
+        assert (slow.height_m, slow.bounce_m, slow.surge_m) == (base.height_m, base.bounce_m, base.surge_m)
+        assert (slow.cadence_hz - 1.45) / 0.15 == pytest.approx((base.cadence_hz - 1.65) / 0.35)
+        assert (slow.step_length_m / slow.height_m - 0.41) / 0.03 == pytest.approx(
+            (base.step_length_m / base.height_m - 0.36) / 0.07)
+    speeds = {}
+    for name, cfg in (("base", SimConfig(rate_hz=100.0)),
+                      ("slow", SimConfig(rate_hz=100.0, walker_cadence_hz=(1.45, 1.45), walker_step_ratio=(0.3, 0.3)))):
+        rec = simulate_recording(cfg, subject=1, recording=1, duration_s=40.0, placement="handheld",
+                                 change_to="handheld")
+        step = np.linalg.norm(rec.truth["pos"][100:, :2] - rec.truth["pos"][:-100, :2], axis=1)
+        speeds[name] = np.median(step[step > 0.3])
+        sim = rec.info["simulator"]
+        assert [sim["walker_cadence_hz"], sim["walker_step_ratio"]] == [list(cfg.walker_cadence_hz),
+                                                                        list(cfg.walker_step_ratio)]
+    assert rec.info["simulator"]["subject"]["cadence_hz"] == pytest.approx(1.45)
+    assert speeds["slow"] < 0.8 * speeds["base"], speeds
+    assert cli_main(["simulate", "--out", str(tmp_path), "--subjects", "1", "--minutes-per-subject", "0.1",
+                     "--placements", "handheld", "--walker-cadence", "1.5", "1.5"]) == 0
+    sim = json.loads((tmp_path / "s000_1" / "info.json").read_text())["simulator"]
+    assert sim["subject"]["cadence_hz"] == pytest.approx(1.5) and sim["walker_cadence_hz"] == [1.5, 1.5]
+    with pytest.raises(ValueError, match="walker_cadence_hz must be a range"):
+        SimConfig(walker_cadence_hz=(1.9, 1.6))
+    with pytest.raises(ValueError, match="walker_step_ratio must be a range"):
+        SimConfig(walker_step_ratio=(0.3, 0.9))
+
+
 @pytest.mark.parametrize("rate, tol", [(200.0, 5e-3), (100.0, 2e-2)])
 def test_grid_stencils_match_exact_derivatives(rate, tol):
     for placement in ("swing", "trolley"):

@@ -43,6 +43,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--placement-plan", choices=("random", "balanced"), default=d.placement_plan,
                    help="each recording's placement drawn at random (default) or taken in turn within each split, "
                         "so every split with enough recordings holds every placement")
+    p.add_argument("--walker-cadence", type=float, nargs=2, default=list(d.walker_cadence_hz), metavar=("LO", "HI"),
+                   help="range of the walkers' cadence at their preferred speed [steps/s] (default %(default)s)")
+    p.add_argument("--walker-step-ratio", type=float, nargs=2, default=list(d.walker_step_ratio),
+                   metavar=("LO", "HI"), help="range of their step length over their height (default %(default)s)")
     p.set_defaults(func=run)
 
 
@@ -52,7 +56,8 @@ def run(args: argparse.Namespace) -> int:
                         recordings_per_subject=args.recordings_per_subject, rate_hz=args.rate,
                         placements=tuple(args.placements), placement_change_prob=args.change_prob,
                         noise=not args.no_noise, seed=args.seed, pendulum_phases=args.pendulum_phases,
-                        placement_plan=args.placement_plan, step_dynamics=args.step_dynamics)
+                        placement_plan=args.placement_plan, step_dynamics=args.step_dynamics,
+                        walker_cadence_hz=tuple(args.walker_cadence), walker_step_ratio=tuple(args.walker_step_ratio))
     from imot.fileio import check_output_dir
 
     check_output_dir(args.out, option="--out")

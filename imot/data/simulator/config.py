@@ -74,6 +74,12 @@ class SimConfig:
     #: at the hand (0.1-0.3 of the vertical, the lead anywhere) and the trolley bounced vertically five times as
     #: much as OxIOD's. Same random draws in all three.
     step_dynamics: Literal["oxiod", "v4", "v3"] = "oxiod"
+    #: The walkers' pace: each one's cadence at its preferred speed [steps/s] drawn uniformly from
+    #: ``walker_cadence_hz``, its step length as a share of its height from ``walker_step_ratio`` (the defaults:
+    #: what every committed result used). Narrowed, they simulate walkers at a user's own pace (a cadence and step
+    #: length measured on the user's walks, e.g. by benchmarks/sim_vs_real.py); the same random draws either way.
+    walker_cadence_hz: tuple[float, float] = (1.65, 2.0)
+    walker_step_ratio: tuple[float, float] = (0.36, 0.43)
 
     def __post_init__(self) -> None:
         if self.pendulum_phases not in ("uniform", "gait"):
@@ -109,6 +115,10 @@ class SimConfig:
         bad_env = [e for e in self.environments if e not in ("room", "corridor", "hall")]
         if bad_env or not self.environments:
             raise ValueError(f"unknown environment(s) {bad_env}; known: room, corridor, hall")
+        for name, (lo, hi), (low, high) in (("walker_cadence_hz", self.walker_cadence_hz, (1.0, 3.0)),
+                                            ("walker_step_ratio", self.walker_step_ratio, (0.2, 0.6))):
+            if not low <= lo <= hi <= high:
+                raise ValueError(f"{name} must be a range (low, high) within [{low}, {high}], got ({lo}, {hi})")
 
 
 @dataclass
@@ -141,12 +151,17 @@ class Subject:
         return {k: (round(v, 6) if isinstance(v, float) else v) for k, v in asdict(self).items()}
 
 
-def sample_subject(index: int, seed: int) -> Subject:
-    """Draw subject ``index``'s parameters; the same (index, seed) always gives the same walker."""
+def sample_subject(index: int, seed: int, cadence_hz: tuple[float, float] = (1.65, 2.0),
+                   step_ratio: tuple[float, float] = (0.36, 0.43)) -> Subject:
+    """Draw subject ``index``'s parameters; the same (index, seed) always gives the same walker.
+
+    ``cadence_hz`` and ``step_ratio`` are the ranges of :attr:`SimConfig.walker_cadence_hz` and
+    :attr:`SimConfig.walker_step_ratio`; other ranges move the same draws within them.
+    """
     rng = np.random.default_rng([seed, 7919, index])
     height = rng.uniform(1.55, 1.95)
-    cadence = rng.uniform(1.65, 2.0)
-    step = height * rng.uniform(0.36, 0.43)
+    cadence = rng.uniform(*cadence_hz)
+    step = height * rng.uniform(*step_ratio)
     v_pref = cadence * step
     scale = height / 1.75
     return Subject(

@@ -165,6 +165,8 @@ def _info(name: str, subject: int, recording: int, cfg: SimConfig, seed: int, su
             "pendulum_phases": cfg.pendulum_phases,
             "step_dynamics": cfg.step_dynamics,
             "placement_plan": cfg.placement_plan,
+            "walker_cadence_hz": list(cfg.walker_cadence_hz),
+            "walker_step_ratio": list(cfg.walker_step_ratio),
             "seed": seed,
             "noise": cfg.noise,
             "subject": subj.to_dict(),
@@ -189,7 +191,7 @@ def simulate_recording(config: SimConfig | None = None, subject: int = 0, record
     cfg = config or SimConfig()
     seed = cfg.seed if seed is None else seed
     rng = _rng(seed, subject, recording)  # every draw below comes from it, in this order
-    subj = sample_subject(subject, seed)
+    subj = sample_subject(subject, seed, cfg.walker_cadence_hz, cfg.walker_step_ratio)
     if duration_s is None:
         duration_s = cfg.minutes_per_subject * 60.0 / cfg.recordings_per_subject
     if duration_s < 2.0:
