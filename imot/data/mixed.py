@@ -14,15 +14,13 @@ The validation list stays the user's alone: the checkpoint is chosen on the reco
 from __future__ import annotations
 
 import numpy as np
-import torch
-from torch.utils.data import Dataset
 
 from imot.data.errors import DataError
-from imot.data.windows import WindowDataset
+from imot.data.windows import BatchWindows, WindowDataset
 from imot.features import rates_match
 
 
-class MixedWindows(Dataset):
+class MixedWindows(BatchWindows):
     """The windows of ``primary`` (all of them, each epoch) and a share of windows drawn from ``mix``.
 
     Indices ``0 .. len(primary) - 1`` are the primary windows; the rest are the epoch's draw from ``mix``, a
@@ -74,11 +72,3 @@ class MixedWindows(Dataset):
         for mask, (xs, ys) in parts:
             x[mask], y[mask] = xs, ys
         return x, y
-
-    def __getitem__(self, i: int) -> tuple[torch.Tensor, torch.Tensor]:
-        x, y = self.get_batch(np.array([i]))
-        return torch.from_numpy(x[0]), torch.from_numpy(y[0])
-
-    def __getitems__(self, indices: list[int]) -> tuple[torch.Tensor, torch.Tensor]:
-        x, y = self.get_batch(np.asarray(indices))
-        return torch.from_numpy(x), torch.from_numpy(y)

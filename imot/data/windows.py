@@ -104,7 +104,24 @@ def rotate_yaw(x: np.ndarray, y: np.ndarray, angle: np.ndarray) -> tuple[np.ndar
     return x, y.astype(np.float32)
 
 
-class WindowDataset(Dataset):
+class BatchWindows(Dataset):
+    """A dataset whose windows come out a batch at a time (``get_batch``): the DataLoader asks for whole batches
+    (``__getitems__``), single windows go through the same path."""
+
+    def get_batch(self, indices: np.ndarray | list[int]) -> tuple[np.ndarray, np.ndarray]:
+        raise NotImplementedError
+
+    def __getitem__(self, i: int) -> tuple[torch.Tensor, torch.Tensor]:
+        x, y = self.get_batch(np.array([i]))
+        return torch.from_numpy(x[0]), torch.from_numpy(y[0])
+
+    def __getitems__(self, indices: list[int]) -> tuple[torch.Tensor, torch.Tensor]:
+        """Whole-batch extraction for ``torch.utils.data.DataLoader`` (use :func:`collate_batch`)."""
+        x, y = self.get_batch(np.asarray(indices))
+        return torch.from_numpy(x), torch.from_numpy(y)
+
+
+class WindowDataset(BatchWindows):
     """Windows ``(x (6, T) float32, y (2,) or (T, 2) float32)`` over a list of sequences with ground truth.
 
     Args:
@@ -230,15 +247,6 @@ class WindowDataset(Dataset):
         if self.augment is not None:
             x = augment_windows(x, self.augment, lambda stream: hash_uniform(self.seed, self.epoch, idx, stream))
         return np.ascontiguousarray(x, dtype=np.float32), np.ascontiguousarray(y, dtype=np.float32)
-
-    def __getitem__(self, i: int) -> tuple[torch.Tensor, torch.Tensor]:
-        x, y = self.get_batch(np.array([i]))
-        return torch.from_numpy(x[0]), torch.from_numpy(y[0])
-
-    def __getitems__(self, indices: list[int]) -> tuple[torch.Tensor, torch.Tensor]:
-        """Whole-batch extraction for ``torch.utils.data.DataLoader`` (use :func:`collate_batch`)."""
-        x, y = self.get_batch(np.asarray(indices))
-        return torch.from_numpy(x), torch.from_numpy(y)
 
 
 def collate_batch(batch: Any) -> tuple[torch.Tensor, torch.Tensor]:
