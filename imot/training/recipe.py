@@ -8,8 +8,9 @@ validation walk 0.91 against 1.08 m). Rerun on the simulator's versions 3, 4 and
 weights 0.82 m on the test walks, pre-training 1.18 (version 3), 1.43 (version 4) and 0.99 (version 5); on the
 validation walk 0.87, 0.89, 0.71 and 0.83: no start is better on both lists. Mixing the simulated walks into the
 training instead (co-training, ``data.mix_*``; from random weights or from the pre-training) is worse still on
-both lists (test ATE 1.77 m with four turns at half the windows simulated, 1.33 m from the pre-training). So the
-default trains on the user's
+both lists (test ATE 1.77 m with four turns at half the windows simulated, 1.33 m from the pre-training); only
+simulated held walks at the real walker's pace mixed in help, on the test walks with turns (0.59 against 0.72 m at
+6 CPU-minutes) and not on the validation walk (1.04 against 0.87 m at 3). So the default trains on the user's
 recordings only and ``pretrain=True`` adds the simulator steps. With them the recipe is three steps, each reused
 when a rerun finds it finished (an interrupted step resumes):
 
