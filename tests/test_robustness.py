@@ -336,6 +336,23 @@ def test_training_with_a_mix_list_draws_its_share_and_resumes_an_older_run_folde
     again = train(resolve_run_config("tiny_mlp", overrides=QUICK + ["epochs=2"]), plain, resume=True,
                   train_data=tr, val_data=tr)
     assert json.loads((again / "summary.json").read_text())["epochs_done"] == 2
+    # the mixed-in folder may move between a run and its resume (like data.root)
+    import shutil
+
+    from imot.data.errors import DataError
+
+    shutil.copytree(tmp_path / "sim", tmp_path / "sim_moved")
+    moved = [f"data.mix_root={tmp_path / 'sim_moved'}", *mix[1:]]
+    again = train(resolve_run_config("tiny_mlp", overrides=QUICK + ["epochs=2"] + moved), run, resume=True,
+                  train_data=tr, val_data=tr)
+    assert json.loads((again / "summary.json").read_text())["epochs_done"] == 2
+    # mixed-in walks at another rate: refused before training, naming the file and the fix
+    write_ronin_folder(tmp_path / "sim50" / "s0", make_walk(1500, rate=50.0, seed=30, name="s0"))
+    (tmp_path / "sim50.txt").write_text("s0\n")
+    with pytest.raises(DataError, match="s0.*50 Hz.*imot simulate --rate"):
+        train(resolve_run_config("tiny_mlp", overrides=QUICK + ["epochs=1", f"data.mix_root={tmp_path / 'sim50'}",
+                                                                f"data.mix_list={tmp_path / 'sim50.txt'}"]),
+              tmp_path / "rate", train_data=tr, val_data=tr)
     with pytest.raises(UsageError, match="mix_share must be a number in \\(0, 1\\)"):
         check_run_config(resolve_run_config("tiny_mlp", overrides=mix[:2] + ["data.mix_share=0"]))
     with pytest.raises(UsageError, match="needs data.mix_root"):
@@ -363,3 +380,6 @@ def test_imot_train_takes_the_mix_from_its_options(tmp_path):
     assert (data["mix_root"], data["mix_format"], data["mix_share"]) == (str(tmp_path / "sim"), "ronin", 0.25)
     n = json.loads((tmp_path / "plain" / "summary.json").read_text())["train_windows"]
     assert json.loads((tmp_path / "run" / "summary.json").read_text())["train_windows"] == n + round(n / 3)
+    # the run folder may not be one of the mix's inputs
+    assert cli_main([*common, "--out", str(tmp_path / "sim"), "--mix-root", str(tmp_path / "sim"),
+                     "--mix-list", str(tmp_path / "sim.txt")]) == 2

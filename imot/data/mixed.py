@@ -39,10 +39,9 @@ class MixedWindows(BatchWindows):
                             f"the training rate: imot simulate --rate)")
         if mix.window != primary.window or mix.per_frame_targets != primary.per_frame_targets:
             raise ValueError("the mixed-in windows must have the training windows' length and target kind")
-        self.primary, self.mix, self.share, self.seed = primary, mix, float(share), int(seed)
+        self.primary, self.mix, self.seed = primary, mix, int(seed)
         self.n_primary = len(primary)
         self.n_mix = max(1, int(round(self.n_primary * share / (1.0 - share))))
-        self.rate_hz = primary.rate_hz
         self.set_epoch(0)
 
     def __len__(self) -> int:
@@ -62,16 +61,9 @@ class MixedWindows(BatchWindows):
         if idx.size and (idx.min() < 0 or idx.max() >= len(self)):
             raise IndexError(f"window index out of range 0..{len(self) - 1}")
         from_mix = idx >= self.n_primary
-        parts = []
-        if (~from_mix).any():
-            parts.append((~from_mix, self.primary.get_batch(idx[~from_mix])))
-        if from_mix.any():
-            parts.append((from_mix, self.mix.get_batch(self._drawn[idx[from_mix] - self.n_primary])))
-        if not parts:
-            return self.primary.get_batch(idx)
-        x0, y0 = parts[0][1]
-        x = np.empty((idx.size, *x0.shape[1:]), dtype=np.float32)
-        y = np.empty((idx.size, *y0.shape[1:]), dtype=np.float32)
-        for mask, (xs, ys) in parts:
-            x[mask], y[mask] = xs, ys
+        xp, yp = self.primary.get_batch(idx[~from_mix])  # either may be empty
+        xm, ym = self.mix.get_batch(self._drawn[idx[from_mix] - self.n_primary])
+        x = np.empty((idx.size, *xp.shape[1:]), dtype=np.float32)
+        y = np.empty((idx.size, *yp.shape[1:]), dtype=np.float32)
+        x[~from_mix], y[~from_mix], x[from_mix], y[from_mix] = xp, yp, xm, ym
         return x, y

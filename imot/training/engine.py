@@ -750,7 +750,7 @@ def _fit(
         raise CheckpointError(out, "run folder already holds a run (checkpoint_last.pt); pass "
                               "--resume to continue it or choose a new --out folder")
     train_seqs, val_seqs, mix_seqs = load_data(cfg, train_data, val_data, dist)
-    cfg = resolve_window(cfg, train_seqs + val_seqs + mix_seqs)
+    cfg = resolve_window(cfg, train_seqs + val_seqs)  # the mixed-in rate is MixedWindows' check
     cfg_dict = run_config_to_dict(cfg)
     state = read_resume_state(out, cfg, cfg_dict) if resume and _existing_run(out) else None
     loop = _build(cfg, train_seqs, val_seqs, device, fresh=state is None, mix_seqs=mix_seqs)

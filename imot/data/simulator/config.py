@@ -27,6 +27,11 @@ def check_step_dynamics(value: str) -> str:
     return value
 
 
+#: The walkers' pace by default: cadence at the preferred speed [steps/s], step length over height.
+WALKER_CADENCE_HZ = (1.65, 2.0)
+WALKER_STEP_RATIO = (0.36, 0.43)
+
+
 @dataclass
 class SimConfig:
     """What :func:`imot.data.simulator.simulate_dataset` writes.
@@ -78,8 +83,8 @@ class SimConfig:
     #: ``walker_cadence_hz``, its step length as a share of its height from ``walker_step_ratio`` (the defaults:
     #: what every committed result used). Narrowed, they simulate walkers at a user's own pace (a cadence and step
     #: length measured on the user's walks, e.g. by benchmarks/sim_vs_real.py); the same random draws either way.
-    walker_cadence_hz: tuple[float, float] = (1.65, 2.0)
-    walker_step_ratio: tuple[float, float] = (0.36, 0.43)
+    walker_cadence_hz: tuple[float, float] = WALKER_CADENCE_HZ
+    walker_step_ratio: tuple[float, float] = WALKER_STEP_RATIO
 
     def __post_init__(self) -> None:
         if self.pendulum_phases not in ("uniform", "gait"):
@@ -151,8 +156,8 @@ class Subject:
         return {k: (round(v, 6) if isinstance(v, float) else v) for k, v in asdict(self).items()}
 
 
-def sample_subject(index: int, seed: int, cadence_hz: tuple[float, float] = (1.65, 2.0),
-                   step_ratio: tuple[float, float] = (0.36, 0.43)) -> Subject:
+def sample_subject(index: int, seed: int, cadence_hz: tuple[float, float] = WALKER_CADENCE_HZ,
+                   step_ratio: tuple[float, float] = WALKER_STEP_RATIO) -> Subject:
     """Draw subject ``index``'s parameters; the same (index, seed) always gives the same walker.
 
     ``cadence_hz`` and ``step_ratio`` are the ranges of :attr:`SimConfig.walker_cadence_hz` and
