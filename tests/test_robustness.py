@@ -349,6 +349,12 @@ def test_training_with_a_mix_list_draws_its_share_and_resumes_an_older_run_folde
     # mixed-in walks at another rate: refused before training, naming the file and the fix
     write_ronin_folder(tmp_path / "sim50" / "s0", make_walk(1500, rate=50.0, seed=30, name="s0"))
     (tmp_path / "sim50.txt").write_text("s0\n")
+    write_ronin_folder(tmp_path / "sim50" / "s1", make_walk(1500, rate=100.0, seed=31, name="s1"))
+    (tmp_path / "sim_mixed.txt").write_text("s1\ns0\n")
+    with pytest.raises(DataError, match="s0.*50 Hz differs from the first mixed-in sequence's 100 Hz"):
+        train(resolve_run_config("tiny_mlp", overrides=QUICK + ["epochs=1", f"data.mix_root={tmp_path / 'sim50'}",
+                                                                f"data.mix_list={tmp_path / 'sim_mixed.txt'}"]),
+              tmp_path / "rates", train_data=tr, val_data=tr)
     with pytest.raises(DataError, match="s0.*50 Hz.*imot simulate --rate"):
         train(resolve_run_config("tiny_mlp", overrides=QUICK + ["epochs=1", f"data.mix_root={tmp_path / 'sim50'}",
                                                                 f"data.mix_list={tmp_path / 'sim50.txt'}"]),

@@ -33,7 +33,9 @@ def load_mix(data: DataConfig, progress: bool = False) -> list[PreparedSequence]
     import dataclasses
 
     mix = dataclasses.replace(data, format=data.mix_format, root=data.mix_root, reader_options={})
-    return load_split(mix, data.mix_list, progress=progress)
+    seqs = load_split(mix, data.mix_list, progress=progress)
+    common_rate(seqs, "mixed-in")  # one rate among them; against the training rate: MixedWindows
+    return seqs
 
 
 def load_paths(data: DataConfig, paths: list[Path], progress: bool = False) -> list[PreparedSequence]:
