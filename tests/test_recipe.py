@@ -26,7 +26,8 @@ def _recipe_argv(tmp_path) -> tuple[list[str], str]:
 
 def test_recipe_pretrains_on_simulated_walks_and_finetunes_from_them(tmp_path, capsys):
     argv, root = _recipe_argv(tmp_path)
-    argv += ["--pretrain", "--sim-subjects", "2", "--sim-minutes", "0.5"]
+    argv += ["--pretrain", "--sim-subjects", "2", "--sim-minutes", "0.5", "--held-walkers", "1", "--held-minutes",
+             "0.5"]
     out = tmp_path / "recipe"
     assert cli_main(argv) == 0
     assert "imot predict --run" in capsys.readouterr().out
@@ -39,6 +40,8 @@ def test_recipe_pretrains_on_simulated_walks_and_finetunes_from_them(tmp_path, c
     assert ft["train"]["init_from"] == str((out / "pretrain" / "checkpoint_last.pt").resolve())
     assert ft["train"]["lr"] == 3e-4 and ft["data"]["root"] == root
     assert ft["model_config"] == pre["model_config"] and ft["preset"] == "i"
+    # the held walks are mixed into the fine-tuning, not the pre-training
+    assert ft["data"]["mix_root"] == str((out / "held").resolve()) and pre["data"]["mix_root"] == ""
     stamp = (out / "network" / "checkpoint_best.pt").stat().st_mtime
     assert cli_main(argv) == 0  # every step finished: nothing retrained
     assert (out / "network" / "checkpoint_best.pt").stat().st_mtime == stamp
@@ -48,8 +51,9 @@ def test_recipe_pretrains_on_simulated_walks_and_finetunes_from_them(tmp_path, c
 def test_recipe_without_pretraining_trains_on_the_recordings_with_augmentation(tmp_path):
     argv, _ = _recipe_argv(tmp_path)
     out = tmp_path / "recipe"
-    assert cli_main(argv) == 0
+    assert cli_main(argv + ["--held-walkers", "0"]) == 0
     cfg = json.loads((out / "network" / "config.json").read_text())
-    assert not (out / "sim").exists() and not (out / "pretrain").exists()
+    assert not (out / "sim").exists() and not (out / "pretrain").exists() and not (out / "held").exists()
+    assert cfg["data"]["mix_list"] == ""
     assert cfg["train"]["init_from"] == "" and cfg["train"]["lr"] == 1e-3
     assert cfg["data"]["window"]["gravity_tilt_deg"] == 5.0

@@ -1,8 +1,10 @@
 """``imot recipe``: a network for a user with only a few real recordings.
 
-Trains iMoT (configuration i, the decoder study's settings) with sensor augmentation on the given lists; with
-``--pretrain`` it first simulates many walkers at the recordings' rate, pre-trains on them and fine-tunes from
-there (:mod:`imot.training.recipe`, which says why that is not the default). A rerun reuses the finished steps
+Trains iMoT (configuration i, the decoder study's settings) with sensor augmentation on the given lists, with
+simulated people holding the phone at the pace measured on the recordings (``--pace-list``, default the training
+list) mixed into every epoch (``--held-walkers N``, default 6; 0: the recordings alone); with ``--pretrain`` it
+first simulates many walkers at the recordings' rate, pre-trains on them and fine-tunes from there
+(:mod:`imot.training.recipe`, which says what was measured for each choice). A rerun reuses the finished steps
 and resumes an interrupted one. The result is ``OUT/network``, a normal run folder: predict with
 ``imot predict --run OUT/network --tta-rotations 4``.
 """
@@ -31,6 +33,17 @@ def register(sub: argparse._SubParsersAction) -> None:
                    metavar="MIN", help="minutes of training on the given recordings (default 5)")
     p.add_argument("--finetune-lr", type=_args.positive_float, default=3e-4,
                    help="with --pretrain: fine-tuning learning rate (default 3e-4)")
+    p.add_argument("--held-walkers", type=_args.nonneg_int, default=6, metavar="N",
+                   help="co-train on N simulated people holding the phone at the walkers' pace of --pace-list "
+                        "(default 6; 0 = train on the recordings alone)")
+    p.add_argument("--held-minutes", type=_args.positive_float, default=1.0,
+                   help="with --held-walkers: minutes each simulated person walks (default 1)")
+    p.add_argument("--pace-list", default=None,
+                   help="with --held-walkers: the held walks to measure the pace on (default --train-list; "
+                        "a trolley's or bag's steps are not the walker's cadence)")
+    p.add_argument("--mix-share", type=_args.probability, default=0.5,
+                   help="with --held-walkers: share of each epoch's windows from the held walks, in (0, 1) "
+                        "(default 0.5)")
     p.add_argument("--sim-subjects", type=_args.positive_int, default=24, help="simulated walkers (default 24)")
     p.add_argument("--sim-minutes", type=_args.positive_float, default=4.0,
                    help="minutes of walking per simulated walker (default 4)")
@@ -53,16 +66,23 @@ def run(args: argparse.Namespace) -> int:
     bad = [o for o in args.overrides if not o.split("=", 1)[0].strip().startswith(("train.", "data."))]
     if bad:
         raise UsageError(f"--set {bad[0]!r}: only train.* and data.* keys (the recipe fixes the model)")
-    out = check_output_dir(args.out, [args.root, args.train_list, args.val_list], "--out")
+    if not 0.0 < args.mix_share < 1.0:
+        raise UsageError(f"--mix-share must lie strictly between 0 and 1, got {args.mix_share:g}")
+    if args.held_walkers == 0 and args.pace_list:
+        raise UsageError("--pace-list sets the pace of the simulated held walks, which --held-walkers 0 leaves out")
+    out = check_output_dir(args.out, [args.root, args.train_list, args.val_list, args.pace_list], "--out")
     data = DataConfig(format=args.dataset, root=str(args.root), train_list=str(args.train_list),
                       val_list=str(args.val_list or ""), cache_dir=args.cache_dir)
     cfg = RecipeConfig(data=data, out=Path(out), sim_subjects=args.sim_subjects, sim_minutes=args.sim_minutes,
                        pretrain_budget_min=args.pretrain_budget, finetune_budget_min=args.finetune_budget,
-                       finetune_lr=args.finetune_lr, pretrain=args.pretrain, seed=args.seed, device=args.device,
+                       finetune_lr=args.finetune_lr, pretrain=args.pretrain, held_walkers=args.held_walkers,
+                       held_minutes=args.held_minutes, mix_share=args.mix_share, pace_list=str(args.pace_list or ""),
+                       seed=args.seed, device=args.device,
                        threads=args.threads,
                        progress=not args.quiet, overrides=list(args.overrides))
     folders = run_recipe(cfg)
     how = f" (pre-trained {folders['pretrain']} on {folders['sim']})" if "pretrain" in folders else ""
+    how += f" (co-trained on the held walks of {folders['held']})" if "held" in folders else ""
     print(f"recipe done: network {folders['network']}{how}")
     print(f"next: imot predict --run {folders['network']} --tta-rotations 4 --input RECORDING --out trajectory.csv")
     return 0

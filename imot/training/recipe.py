@@ -1,31 +1,37 @@
-"""The few-recordings recipe: iMoT (i) with sensor augmentation on the user's recordings, optionally pre-trained
-on simulated walks first; predictions then average over turns about gravity (``--tta-rotations 4``).
+"""The few-recordings recipe: iMoT (i) with sensor augmentation on the user's recordings, with simulated people
+holding the phone at the user's pace mixed in, optionally pre-trained on simulated walks first; predictions then
+average over turns about gravity (``--tta-rotations 4``).
 
-Measured on the shared OxIOD files (docs/results/robustness, 3 seeds, 2 training walks, 3 CPU-minutes): without
-test-time turn averaging, simulator pre-training (version 1) helped (test ATE 2.20 m against 3.55 m from random
-weights); with it, the network trained on the two walks alone is better (0.80 m against 1.21 m, and on the
-validation walk 0.91 against 1.08 m). Rerun on the simulator's versions 3, 4 and 5 with four turns, random
-weights 0.82 m on the test walks, pre-training 1.18 (version 3), 1.43 (version 4) and 0.99 (version 5); on the
-validation walk 0.87, 0.89, 0.71 and 0.83: no start is better on both lists. Mixing the simulated walks into the
-training instead (co-training, ``data.mix_*``; from random weights or from the pre-training) is worse still on
-both lists (test ATE 1.77 m with four turns at half the windows simulated, 1.33 m from the pre-training); only
-simulated held walks at the real walker's pace mixed in help, on the test walks with turns (0.59 against 0.72 m at
-6 CPU-minutes) and not on the validation walk (1.04 against 0.87 m at 3). So the default trains on the user's
-recordings only and ``pretrain=True`` adds the simulator steps. With them the recipe is three steps, each reused
-when a rerun finds it finished (an interrupted step resumes):
+Measured on the shared OxIOD files (docs/results/robustness, fine-tuning study: 2 training walks, the best
+checkpoint on the validation walk, ATE with four turns unless said). Pre-training on simulated walks of every
+placement, then fine-tuning, helped only without turns (the simulator's version 1: test 2.20 against 3.55 m from
+random weights) and never with them (versions 1-5: 0.99-1.43 against 0.80-0.82 m on the test walks, no start
+better on both lists); mixing those walks into the training (co-training, ``data.mix_*``) pulled against the
+real walks (1.33-1.85 m). What helps is co-training on a few simulated people who hold the phone and step at the
+user's pace (:mod:`imot.data.simulator.pace`): six walkers of one minute each, against the two walks alone, test /
+validation 0.63 / 0.86 against 0.71 / 1.24 m at 3 CPU-minutes (5 seeds, the pace of both walks; of the held walk
+alone 0.65 / 0.95), 0.60 / 1.07 against 0.64 / 1.12 at the default 5 (5 seeds: level within their spread) and
+0.62 / 0.99 against 0.67 / 1.13 at 6 (4 seeds, the held walk's pace). Without turns they do not help (test
+2.3-2.9 against 2.4 m at 3 minutes), nor does pre-training on 24 such walkers and fine-tuning (0.73 / 1.54 m).
+So the default co-trains on six of them, ``held_walkers=0`` trains on the recordings alone and ``pretrain=True``
+adds the pre-training. Each step is reused when a rerun finds it finished (an interrupted training resumes):
 
-1. ``OUT/sim``: ``sim_subjects`` simulated people walking ``sim_minutes`` each with every placement the
-   simulator knows, at the rate of the user's recordings (their device models differ in noise, bias and scale).
-2. ``OUT/pretrain``: iMoT configuration i (:data:`IMOT_I`, the best iMoT of the decoder study) trained on them
-   with sensor augmentation (:data:`SENSOR_AUGMENT`), for ``pretrain_budget_min``.
-3. ``OUT/network``: the same network started from the pre-trained weights (``train.init_from``; the last
-   checkpoint: the best on the simulated validation walks was far worse on a real one, 27.0 against 6.13 m
-   ATE on OxIOD's validation walk) and trained on
-   the user's lists for ``finetune_budget_min`` at ``finetune_lr``. Its best checkpoint is the recipe's network
+0. ``OUT/held`` (unless ``held_walkers=0``): one ``held_minutes`` walk of each of ``held_walkers`` simulated
+   people holding the phone, at the rate of the user's recordings, their cadence and step length matched
+   (:func:`imot.data.simulator.pace.match_pace`) to those measured on ``pace_list`` (default: the training list;
+   a trolley's or a bag's step-rate motion is not the walker's cadence, so a list of the held walks is better:
+   OxIOD's trolley walk trolley/data2/1 reads 1.74 steps/s against its held walk's 1.43), listed in ``mix.txt``;
+   ``pace.json`` records what was measured and matched, and the settings, which a rerun must ask for again.
+1. ``OUT/sim`` (``pretrain``): ``sim_subjects`` simulated people walking ``sim_minutes`` each with every
+   placement the simulator knows, at the recordings' rate (their device models differ in noise, bias and scale).
+2. ``OUT/pretrain`` (``pretrain``): iMoT configuration i (:data:`IMOT_I`, the best iMoT of the decoder study)
+   trained on them with sensor augmentation (:data:`SENSOR_AUGMENT`), for ``pretrain_budget_min``.
+3. ``OUT/network``: the network trained on the user's lists for ``finetune_budget_min`` with ``OUT/held``'s walks
+   mixed into every epoch at ``mix_share``; from random weights at the study's learning rate (1e-3 with
+   warm-up), or with ``pretrain`` from the pre-trained weights (``train.init_from``; the last checkpoint: the best
+   on the simulated validation walks was far worse on a real one, 27.0 against 6.13 m ATE on OxIOD's validation
+   walk) at ``finetune_lr``. Its best checkpoint on the user's validation list is the recipe's network
    (``imot predict --run OUT/network --tta-rotations 4``).
-
-Without pre-training only ``OUT/network`` is made: trained on the user's lists for ``finetune_budget_min`` at the
-study's learning rate (1e-3 with warm-up).
 
 Budgets are on the CPU clock (``train.budget_clock=cpu``) unless a GPU is used, so a shared machine gives the
 same training as an idle one.
@@ -33,11 +39,18 @@ same training as an idle one.
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from imot.config import DataConfig
+from imot.data.errors import DataError, warn
 from imot.fileio import atomic_write_json
+
+if TYPE_CHECKING:
+    from imot.data.simulator.pace import Pace
+    from imot.data.windows import PreparedSequence
 
 #: iMoT configuration i at the decoder study's size and training settings (docs/results/decoder_study): the
 #: ``compact-i`` preset spelt out (the same network and training; tests/test_training.py checks it), kept as
@@ -61,6 +74,10 @@ class RecipeConfig:
     finetune_budget_min: float = 5.0
     finetune_lr: float = 3e-4
     pretrain: bool = False  # simulator pre-training first (see the module docstring for why it is off)
+    held_walkers: int = 6  # co-train on this many simulated held walks at the user's pace (0: off)
+    held_minutes: float = 1.0  # each one's length
+    mix_share: float = 0.5  # of each epoch's windows, from the held walks
+    pace_list: str = ""  # the walks whose pace the held walkers take ("": data.train_list)
     seed: int = 0
     device: str = "auto"
     threads: int = 0
@@ -97,6 +114,68 @@ def simulate(cfg: RecipeConfig, rate_hz: float) -> Path:
     return sim
 
 
+def sequence_paces(seqs: list[PreparedSequence]) -> list[tuple[str, Pace]]:
+    """Each walk's pace (:func:`imot.data.simulator.pace.walk_pace` on its global acceleration and ground-truth
+    positions). A walk that cannot be measured (no ground truth, too short, too still) is left out with a
+    warning naming it; none measurable is an error naming them all."""
+    from imot.data.simulator.pace import walk_pace
+
+    out, skipped = [], []
+    for seq in seqs:
+        where = seq.source or seq.name
+        try:
+            if seq.pos is None:
+                raise ValueError("no ground-truth positions")
+            out.append((seq.name, walk_pace(seq.features[:, 3:6], seq.pos, seq.rate_hz)))
+        except ValueError as e:
+            skipped.append(warn(where, f"left out of the walker's pace: {e}"))
+    if not out:
+        raise DataError(None, "no walk to measure the walker's pace on (give held walks with ground truth as "
+                        "--pace-list, or --held-walkers 0): " + "; ".join(skipped))
+    return out
+
+
+def simulate_held(cfg: RecipeConfig, rate_hz: float) -> Path:
+    """``OUT/held``: simulated held walks at the pace of ``cfg.pace_list``'s walks, listed in ``mix.txt``."""
+    from imot.data.simulator import SimConfig, simulate_dataset
+    from imot.data.simulator.pace import match_pace, pooled_pace
+    from imot.fileio import atomic_write_text
+    from imot.training.data import load_paths, load_split
+
+    held = cfg.out / "held"
+    asked = {"walkers": cfg.held_walkers, "minutes": cfg.held_minutes, "seed": cfg.seed, "rate_hz": rate_hz,
+             "pace_list": str(cfg.pace_list or cfg.data.train_list)}
+    if (held / "mix.txt").exists():
+        made = json.loads((held / "pace.json").read_text()).get("settings")
+        if made != asked:
+            raise DataError(held, f"made with {made}, this run asks for {asked}: give another --out or remove "
+                            "the folder")
+        return held
+    if rate_hz < SimConfig.MIN_RATE_HZ:
+        raise DataError(cfg.data.train_list, f"recordings at {rate_hz:g} Hz: the simulator needs at least "
+                        f"{SimConfig.MIN_RATE_HZ:g} Hz for the held walks (--held-walkers 0 trains without them)")
+    walks = sequence_paces(load_split(cfg.data, cfg.pace_list or cfg.data.train_list))
+    sc = SimConfig(subjects=cfg.held_walkers, minutes_per_subject=cfg.held_minutes, recordings_per_subject=1,
+                   rate_hz=rate_hz, seed=cfg.seed, placements=("handheld",), placement_change_prob=0.0)
+    match = match_pace(pooled_pace([p for _, p in walks]), sc)
+    folders = simulate_dataset(held, match.config, progress=cfg.progress)
+    written = sequence_paces(load_paths(DataConfig(format="ronin", root=str(held), cache_dir=""), folders))
+    record = {"settings": asked, "walks": {n: p.to_dict() for n, p in walks},
+              "held_walks": pooled_pace([p for _, p in written]).to_dict()}  # read back: what the mix holds
+    atomic_write_json(held / "pace.json", match.to_dict() | record)
+    names = sorted(f.name for f in folders)
+    atomic_write_text(held / "mix.txt", "".join(f"{n}\n" for n in names))
+    return held
+
+
+def _held_mix(cfg: RecipeConfig) -> list[str]:
+    if cfg.held_walkers <= 0:
+        return []
+    held = simulate_held(cfg, data_rate(cfg.data))
+    return ["data.mix_format=ronin", f"data.mix_root={held.resolve()}",
+            f"data.mix_list={(held / 'mix.txt').resolve()}", f"data.mix_share={cfg.mix_share}"]
+
+
 def _train(out: Path, data: DataConfig, overrides: list[str]) -> Path:
     from imot.training.config import resolve_run_config
     from imot.training.engine import train
@@ -109,11 +188,14 @@ def _train(out: Path, data: DataConfig, overrides: list[str]) -> Path:
 
 def run_recipe(cfg: RecipeConfig) -> dict[str, Path]:
     """Train the recipe's network (after simulating and pre-training when ``cfg.pretrain``); returns the folders."""
+    mix = _held_mix(cfg)
+    held = {"held": cfg.out / "held"} if mix else {}
     if not cfg.pretrain:
         net = _train(cfg.out / "network", cfg.data, IMOT_I + IMOT_I_TRAIN + SENSOR_AUGMENT
-                     + _budget(cfg, cfg.finetune_budget_min) + cfg.overrides)
-        atomic_write_json(cfg.out / "recipe.json", {"network": str(net), "pretrained": False})
-        return {"network": net}
+                     + _budget(cfg, cfg.finetune_budget_min) + mix + cfg.overrides)
+        atomic_write_json(cfg.out / "recipe.json", {"network": str(net), "pretrained": False}
+                          | {k: str(v) for k, v in held.items()})
+        return {"network": net} | held
     sim = simulate(cfg, data_rate(cfg.data))
     sim_data = DataConfig(format="ronin", root=str(sim), train_list=str(sim / "pretrain_train.txt"),
                           val_list=str(sim / "list_val.txt"), cache_dir=cfg.data.cache_dir)
@@ -121,8 +203,8 @@ def run_recipe(cfg: RecipeConfig) -> dict[str, Path]:
                  IMOT_I + IMOT_I_TRAIN + SENSOR_AUGMENT + _budget(cfg, cfg.pretrain_budget_min) + cfg.overrides)
     ft_over = [*IMOT_I, *IMOT_I_TRAIN, *SENSOR_AUGMENT, f"train.lr={cfg.finetune_lr}",
                f"train.init_from={(pre / 'checkpoint_last.pt').resolve()}",
-               *_budget(cfg, cfg.finetune_budget_min), *cfg.overrides]
+               *_budget(cfg, cfg.finetune_budget_min), *mix, *cfg.overrides]
     ft = _train(cfg.out / "network", cfg.data, ft_over)
-    summary = {"sim": str(sim), "pretrain": str(pre), "network": str(ft), "pretrained": True}
-    atomic_write_json(cfg.out / "recipe.json", summary)
-    return {"sim": sim, "pretrain": pre, "network": ft}
+    folders = {"sim": sim, "pretrain": pre, "network": ft} | held
+    atomic_write_json(cfg.out / "recipe.json", {k: str(v) for k, v in folders.items()} | {"pretrained": True})
+    return folders

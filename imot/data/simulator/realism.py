@@ -51,33 +51,33 @@ def _lead_deg(h_a: np.ndarray, h_b: np.ndarray) -> float:
     return float(np.degrees(np.angle(np.mean(h_a * np.conj(h_b)))))
 
 
-def _walk(acc: np.ndarray, pos: np.ndarray, rate_hz: float
-          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
-    """The checked input, the direction of travel, where the walker moves, and the step frequency (the strongest
-    vertical frequency in 1.0-2.6 Hz)."""
+def walk(acc: np.ndarray, pos: np.ndarray, rate_hz: float
+         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
+    """The checked input (acc, pos), the direction of travel and speed (:func:`travel`), where the walker moves
+    and the step frequency (the strongest vertical frequency in 1.0-2.6 Hz)."""
     acc, pos = np.asarray(acc, dtype=np.float64), np.asarray(pos, dtype=np.float64)
     if acc.ndim != 2 or acc.shape[1] != 3 or pos.shape != acc.shape:
         raise ValueError(f"acc and pos must both be (N, 3), got {acc.shape} and {pos.shape}")
     if not (np.isfinite(acc).all() and np.isfinite(pos).all()):
-        raise ValueError("acc or pos holds NaN or infinite values: fill or cut them before measuring the step band")
+        raise ValueError("acc or pos holds NaN or infinite values: fill or cut them before measuring the steps")
     if acc.shape[0] < 10 * rate_hz:
-        raise ValueError(f"a walk of {acc.shape[0] / rate_hz:.1f} s is too short for the step band (at least 10 s)")
+        raise ValueError(f"a walk of {acc.shape[0] / rate_hz:.1f} s is too short to measure its steps (at least 10 s)")
     ahead, speed = travel(pos, rate_hz)
     moving = speed > MOVING_SPEED
     if moving.sum() < 5 * rate_hz:
-        raise ValueError("the walk moves faster than 0.3 m/s for under 5 s: no step band to measure")
+        raise ValueError("the walk moves faster than 0.3 m/s for under 5 s: no steps to measure")
     vertical = acc[:, 2] - acc[:, 2].mean()
     freq = np.fft.rfftfreq(vertical.size, 1.0 / rate_hz)
     power = np.abs(np.fft.rfft(vertical)) ** 2
     band = (freq > 1.0) & (freq < 2.6)
-    return acc, pos, ahead, moving, float(freq[band][np.argmax(power[band])])
+    return acc, pos, ahead, speed, moving, float(freq[band][np.argmax(power[band])])
 
 
 def step_band(acc: np.ndarray, pos: np.ndarray, rate_hz: float, gyro: np.ndarray | None = None) -> StepBand:
     """``acc``: (N, 3) acceleration in the global frame, z up, gravity removed; ``pos``: (N, 3) positions [m]
     (only their horizontal direction of travel is used, low-passed at 0.5 Hz to leave out the gait itself);
     ``gyro``: optional (N, 3) angular rate in the global frame, for the pitch rate's lead."""
-    acc, pos, ahead, moving, f0 = _walk(acc, pos, rate_hz)
+    acc, pos, ahead, _, moving, f0 = walk(acc, pos, rate_hz)
     bp = _band(f0, rate_hz)
     filtered = sosfiltfilt(bp, acc, axis=0)
     fore_aft, up = (filtered[:, :2] * ahead).sum(axis=1), filtered[:, 2]
@@ -101,7 +101,7 @@ def step_band(acc: np.ndarray, pos: np.ndarray, rate_hz: float, gyro: np.ndarray
 def step_cycle(acc: np.ndarray, pos: np.ndarray, rate_hz: float, bins: int = 36) -> np.ndarray:
     """(bins, 3) mean fore-aft, lateral (left) and vertical acceleration (0.5-12 Hz) over the step phase, whose
     0 is the vertical step-band acceleration's peak, where the walker moves; ``acc`` as for :func:`step_band`."""
-    acc, pos, ahead, moving, f0 = _walk(acc, pos, rate_hz)
+    acc, pos, ahead, _, moving, f0 = walk(acc, pos, rate_hz)
     left = np.stack([-ahead[:, 1], ahead[:, 0]], axis=1)
     phase = np.angle(hilbert(sosfiltfilt(_band(f0, rate_hz), acc[:, 2])))
     a = sosfiltfilt(butter(2, [0.5, 12.0], "band", fs=rate_hz, output="sos"), acc, axis=0)
