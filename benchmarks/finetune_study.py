@@ -6,7 +6,10 @@ simulated walks (``--pretrained RUN``, e.g. the ``pretrain`` folder of ``imot re
 best-validation checkpoint (trolley/data2/5) and are scored on the test list and the validation walk, as
 trained and with ``--tta-rotations K`` turns (default 4). Two more arms mix simulated walks (``--sim DIR``, its
 ``pretrain_train.txt`` or ``--sim-list``) into every epoch at ``--mix-share`` (co-training,
-:mod:`imot.data.mixed`): ``cotrain`` from random weights, ``replay`` from the pre-trained network. Prints a
+:mod:`imot.data.mixed`): ``cotrain`` from random weights, ``replay`` from the pre-trained network. Arm ``held``
+is ``imot recipe --held-walkers N --pace-list`` (``--pace-walks``, default the held training walk): from random
+weights, with simulated people holding the phone at the pace measured on those walks mixed in (each seed
+simulates its own; the recipe's default since this study); ``scratch`` is ``imot recipe --held-walkers 0``. Prints a
 markdown table with the mean and std over seeds. Reuses finished runs and scores (a row written before a score
 existed gets it added).
 
@@ -23,6 +26,9 @@ import tempfile
 from pathlib import Path
 
 TWO_WALKS = ("handheld/data1/2", "trolley/data2/1")
+#: The held one of them: arm held's simulated walkers take its pace (the trolley's steps read 1.74 steps/s against
+#: the walker's 1.43 on the held walk; imot.training.recipe).
+PACE_WALKS = ("handheld/data1/2",)
 
 
 def _scores(k: int) -> tuple[str, ...]:
@@ -45,13 +51,23 @@ def run_arm(arm: str, seed: int, args: argparse.Namespace, lists: dict[str, Path
     ks = sorted({1, args.tta_rotations})
     if all(key in row for k in ks for key in _scores(k)):
         return row
-    run = folder / "run"
+    run = folder / ("recipe/network" if arm == "held" else "run")
+    if arm == "held" and not (run / "summary.json").exists():
+        from imot.config import DataConfig
+        from imot.training.recipe import RecipeConfig, run_recipe
+
+        data = DataConfig(format="oxiod", root=args.root, train_list=str(lists["train"]),
+                          val_list=str(lists["val"]), cache_dir=args.cache_dir)
+        run_recipe(RecipeConfig(data=data, out=folder / "recipe", finetune_budget_min=args.budget,
+                                held_walkers=args.held_walkers, held_minutes=args.held_minutes,
+                                mix_share=args.mix_share, pace_list=str(lists["pace"]), seed=seed, device="cpu",
+                                threads=args.threads, progress=False, overrides=[f"train.epochs={args.epochs}"]))
     if not (run / "summary.json").exists():
         data = DataConfig(format="oxiod", root=args.root, train_list=str(lists["train"]),
                           val_list=str(lists["val"]), cache_dir=args.cache_dir)
         over = IMOT_I + IMOT_I_TRAIN + SENSOR_AUGMENT + [
             f"train.seed={seed}", f"train.time_budget_min={args.budget}", "train.budget_clock=cpu",
-            f"train.threads={args.threads}", "train.device=cpu", "train.progress=false"]
+            f"train.threads={args.threads}", "train.device=cpu", "train.progress=false", f"train.epochs={args.epochs}"]
         if arm in ("finetune", "replay"):
             from imot.training.checkpoint import resolve_checkpoint
 
@@ -88,13 +104,18 @@ def main() -> None:
     ap.add_argument("--root", default="../shared/data/oxiod")
     ap.add_argument("--lists", default="lists/oxiod")
     ap.add_argument("--budget", type=float, default=3.0, help="CPU minutes per arm")
+    ap.add_argument("--epochs", type=int, default=100, help="the most epochs an arm trains (the default's)")
     ap.add_argument("--finetune-lr", type=float, default=3e-4)
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--arms", nargs="+", default=["scratch", "finetune"],
-                    choices=["scratch", "finetune", "cotrain", "replay"])
+                    choices=["scratch", "finetune", "cotrain", "replay", "held"])
     ap.add_argument("--sim", default="", help="simulated walks (imot simulate's folder) for cotrain and replay")
     ap.add_argument("--sim-list", default="", help="their list (default SIM/pretrain_train.txt)")
     ap.add_argument("--mix-share", type=float, default=0.5, help="share of each epoch's windows from --sim")
+    ap.add_argument("--held-walkers", type=int, default=6, help="arm held: simulated people holding the phone")
+    ap.add_argument("--held-minutes", type=float, default=1.0, help="arm held: minutes each of them walks")
+    ap.add_argument("--pace-walks", nargs="+", default=list(PACE_WALKS),
+                    help="arm held: the training walks whose pace the held walkers take")
     ap.add_argument("--tta-rotations", type=int, default=4, help="also score with this many turns (1: only as trained)")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--cache-dir", default=".imot_cache")
@@ -104,8 +125,9 @@ def main() -> None:
     Path(args.out).mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp())
     (tmp / "train.txt").write_text("\n".join(TWO_WALKS) + "\n")
+    (tmp / "pace.txt").write_text("\n".join(args.pace_walks) + "\n")
     lists = {"train": tmp / "train.txt", "val": Path(args.lists) / "val.txt",
-             "test": Path(args.lists) / "test_unseen.txt"}
+             "test": Path(args.lists) / "test_unseen.txt", "pace": tmp / "pace.txt"}
     rows = {arm: [run_arm(arm, s, args, lists) for s in args.seeds] for arm in args.arms}
     keys = [key for k in sorted({1, args.tta_rotations}) for key in _scores(k)]
     print(f"| training on 2 OxIOD walks | seeds | {' | '.join(f'{k} [m]' for k in keys)} | test ATE per seed |")
