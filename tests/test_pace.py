@@ -57,7 +57,7 @@ def test_match_pace_finds_simulator_settings_whose_walks_step_at_the_target(cade
     m = match_pace(Pace(cadence, step, cadence * step, 60.0), HELD)
     assert m.achieved.cadence_hz == pytest.approx(cadence, rel=0.02)
     assert m.achieved.step_m == pytest.approx(step, rel=0.02)
-    # the default walkers step faster and longer than the slow target: its ranges move below the defaults
+    # a target slower than the default walkers gets a cadence range wholly below the default's, a faster one not
     lo, hi = m.config.walker_cadence_hz
     assert (hi < SimConfig().walker_cadence_hz[0]) == (cadence < 1.5)
     assert hi / lo == pytest.approx(1.05 / 0.95, rel=1e-3)
