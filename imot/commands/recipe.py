@@ -24,7 +24,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--root", required=True, help="dataset root folder")
     p.add_argument("--train-list", required=True, help="the user's training recordings")
     p.add_argument("--val-list", default=None, help="recordings for model selection (recommended)")
-    p.add_argument("--out", required=True, help="recipe folder (sim/, pretrain/, finetune/)")
+    p.add_argument("--out", required=True, help="recipe folder (held/, network/; with --pretrain also sim/, pretrain/)")
     p.add_argument("--pretrain", action="store_true",
                    help="simulate walkers, pre-train on them and fine-tune from there (helps only without TTA)")
     p.add_argument("--pretrain-budget", type=_args.positive_float, default=10.0, metavar="MIN",
