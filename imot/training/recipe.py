@@ -10,7 +10,7 @@ better on both lists); mixing those walks into the training (co-training, ``data
 real walks (1.33-1.85 m). What helps is co-training on a few simulated people who hold the phone and step at the
 user's pace (:mod:`imot.data.simulator.pace`): six walkers of one minute each, against the two walks alone, test /
 validation 0.63 / 0.86 against 0.71 / 1.24 m at 3 CPU-minutes (5 seeds, the pace of both walks; of the held walk
-alone 0.65 / 0.95), 0.60 / 1.07 against 0.64 / 1.12 at the default 5 (5 seeds: level within their spread) and
+alone 0.65 / 0.95), 0.60 / 1.03 against 0.66 / 1.09 at the default 5 (8 seeds: level within their spread) and
 0.62 / 0.99 against 0.67 / 1.13 at 6 (4 seeds, the held walk's pace). Without turns they do not help (test
 2.3-2.9 against 2.4 m at 3 minutes), nor does pre-training on 24 such walkers and fine-tuning (0.73 / 1.54 m).
 So the default co-trains on six of them, ``held_walkers=0`` trains on the recordings alone and ``pretrain=True``
