@@ -52,19 +52,16 @@ def run_arm(arm: str, seed: int, args: argparse.Namespace, lists: dict[str, Path
     if all(key in row for k in ks for key in _scores(k)):
         return row
     run = folder / ("recipe/network" if arm == "held" else "run")
+    data = DataConfig(format="oxiod", root=args.root, train_list=str(lists["train"]), val_list=str(lists["val"]),
+                      cache_dir=args.cache_dir)
     if arm == "held" and not (run / "summary.json").exists():
-        from imot.config import DataConfig
         from imot.training.recipe import RecipeConfig, run_recipe
 
-        data = DataConfig(format="oxiod", root=args.root, train_list=str(lists["train"]),
-                          val_list=str(lists["val"]), cache_dir=args.cache_dir)
         run_recipe(RecipeConfig(data=data, out=folder / "recipe", finetune_budget_min=args.budget,
                                 held_walkers=args.held_walkers, held_minutes=args.held_minutes,
                                 mix_share=args.mix_share, pace_list=str(lists["pace"]), seed=seed, device="cpu",
                                 threads=args.threads, progress=False, overrides=[f"train.epochs={args.epochs}"]))
-    if not (run / "summary.json").exists():
-        data = DataConfig(format="oxiod", root=args.root, train_list=str(lists["train"]),
-                          val_list=str(lists["val"]), cache_dir=args.cache_dir)
+    elif not (run / "summary.json").exists():
         over = IMOT_I + IMOT_I_TRAIN + SENSOR_AUGMENT + [
             f"train.seed={seed}", f"train.time_budget_min={args.budget}", "train.budget_clock=cpu",
             f"train.threads={args.threads}", "train.device=cpu", "train.progress=false", f"train.epochs={args.epochs}"]

@@ -115,6 +115,9 @@ def test_recipe_pace_options_are_checked_before_anything_runs(tmp_path, capsys):
     assert "--held-walkers" in capsys.readouterr().err
     assert cli_main(_argv(tmp_path, "--held-walkers", "2", "--mix-share", "1")) == 2
     assert "--mix-share" in capsys.readouterr().err
+    with pytest.raises(SystemExit):  # too short a walk to measure its pace on
+        cli_main(_argv(tmp_path, "--held-minutes", "0.1"))
+    assert "--held-minutes" in capsys.readouterr().err
     assert not (tmp_path / "recipe").exists()
 
 
@@ -145,6 +148,20 @@ def test_recipe_refuses_held_walks_below_the_simulators_rate(tmp_path, capsys):
     assert cli_main(argv) == 1
     err = capsys.readouterr().err
     assert "40 Hz" in err and "--held-walkers 0" in err
+
+
+def test_recipe_says_when_its_simulated_held_walks_are_too_short_to_measure(tmp_path):
+    from imot.config import DataConfig
+    from imot.data.errors import DataError
+    from imot.training.recipe import RecipeConfig, simulate_held
+
+    root = tmp_path / "mine"
+    write_ronin_folder(root / "w0", make_walk(1500, rate=RATE, seed=0, name="w0"))
+    (root / "train.txt").write_text("w0\n")
+    data = DataConfig(format="ronin", root=str(root), train_list=str(root / "train.txt"), cache_dir="")
+    cfg = RecipeConfig(data=data, out=tmp_path / "recipe", held_walkers=2, held_minutes=0.1, progress=False)
+    with pytest.raises(DataError, match="cannot be measured.*too short.*--held-minutes"):
+        simulate_held(cfg, RATE)
 
 
 def test_recipe_names_a_pace_walk_it_cannot_measure(tmp_path, capsys):

@@ -36,8 +36,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--held-walkers", type=_args.nonneg_int, default=6, metavar="N",
                    help="co-train on N simulated people holding the phone at the walkers' pace of --pace-list "
                         "(default 6; 0 = train on the recordings alone)")
-    p.add_argument("--held-minutes", type=_args.positive_float, default=1.0,
-                   help="with --held-walkers: minutes each simulated person walks (default 1)")
+    p.add_argument("--held-minutes", type=_args.float_in(0.5), default=1.0,
+                   help="with --held-walkers: minutes each simulated person walks, at least 0.5 (default 1; "
+                        "the pace is measured on 10 s or more of walking)")
     p.add_argument("--pace-list", default=None,
                    help="with --held-walkers: the held walks to measure the pace on (default --train-list; "
                         "a trolley's or bag's steps are not the walker's cadence)")

@@ -5,7 +5,7 @@ real windows alone to the end, which may wash out what the simulated walks taugh
 the real windows alone has seen one person's two walks. Mixing the simulated windows into every epoch keeps both
 in view at once (co-training; rehearsal when the network starts from the simulator pre-training). Measured on two
 OxIOD walks (docs/results/robustness, fine-tuning), simulated walks of every placement mixed in are worse than
-either; only held walks at the real walker's pace help, on the test walks with turns: an option, not the recipe.
+either; only held walks at the real walker's pace help (with turns), which is how ``imot recipe`` uses it.
 The share is of the epoch's windows, not of the files: the user's walks are each seen once an epoch, as without
 the mix, and ``share / (1 - share)`` times as many windows are drawn from the mixed-in set (a new draw each epoch,
 without repeats until that set runs out), so a simulated set a hundred times larger than the user's does not

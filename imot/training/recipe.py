@@ -157,7 +157,11 @@ def simulate_held(cfg: RecipeConfig, rate_hz: float) -> Path:
     walks = sequence_paces(load_split(cfg.data, cfg.pace_list or cfg.data.train_list))
     sc = SimConfig(subjects=cfg.held_walkers, minutes_per_subject=cfg.held_minutes, recordings_per_subject=1,
                    rate_hz=rate_hz, seed=cfg.seed, placements=("handheld",), placement_change_prob=0.0)
-    match = match_pace(pooled_pace([p for _, p in walks]), sc)
+    try:
+        match = match_pace(pooled_pace([p for _, p in walks]), sc)
+    except ValueError as e:  # a simulated walk too short or too still to measure
+        raise DataError(held, f"the simulated held walks cannot be measured ({e}): give longer --held-minutes"
+                        ) from None
     folders = simulate_dataset(held, match.config, progress=cfg.progress)
     written = sequence_paces(load_paths(DataConfig(format="ronin", root=str(held), cache_dir=""), folders))
     record = {"settings": asked, "walks": {n: p.to_dict() for n, p in walks},
@@ -166,14 +170,6 @@ def simulate_held(cfg: RecipeConfig, rate_hz: float) -> Path:
     names = sorted(f.name for f in folders)
     atomic_write_text(held / "mix.txt", "".join(f"{n}\n" for n in names))
     return held
-
-
-def _held_mix(cfg: RecipeConfig) -> list[str]:
-    if cfg.held_walkers <= 0:
-        return []
-    held = simulate_held(cfg, data_rate(cfg.data))
-    return ["data.mix_format=ronin", f"data.mix_root={held.resolve()}",
-            f"data.mix_list={(held / 'mix.txt').resolve()}", f"data.mix_share={cfg.mix_share}"]
 
 
 def _train(out: Path, data: DataConfig, overrides: list[str]) -> Path:
@@ -187,24 +183,23 @@ def _train(out: Path, data: DataConfig, overrides: list[str]) -> Path:
 
 
 def run_recipe(cfg: RecipeConfig) -> dict[str, Path]:
-    """Train the recipe's network (after simulating and pre-training when ``cfg.pretrain``); returns the folders."""
-    mix = _held_mix(cfg)
-    held = {"held": cfg.out / "held"} if mix else {}
-    if not cfg.pretrain:
-        net = _train(cfg.out / "network", cfg.data, IMOT_I + IMOT_I_TRAIN + SENSOR_AUGMENT
-                     + _budget(cfg, cfg.finetune_budget_min) + mix + cfg.overrides)
-        atomic_write_json(cfg.out / "recipe.json", {"network": str(net), "pretrained": False}
-                          | {k: str(v) for k, v in held.items()})
-        return {"network": net} | held
-    sim = simulate(cfg, data_rate(cfg.data))
-    sim_data = DataConfig(format="ronin", root=str(sim), train_list=str(sim / "pretrain_train.txt"),
-                          val_list=str(sim / "list_val.txt"), cache_dir=cfg.data.cache_dir)
-    pre = _train(cfg.out / "pretrain", sim_data,
-                 IMOT_I + IMOT_I_TRAIN + SENSOR_AUGMENT + _budget(cfg, cfg.pretrain_budget_min) + cfg.overrides)
-    ft_over = [*IMOT_I, *IMOT_I_TRAIN, *SENSOR_AUGMENT, f"train.lr={cfg.finetune_lr}",
-               f"train.init_from={(pre / 'checkpoint_last.pt').resolve()}",
-               *_budget(cfg, cfg.finetune_budget_min), *mix, *cfg.overrides]
-    ft = _train(cfg.out / "network", cfg.data, ft_over)
-    folders = {"sim": sim, "pretrain": pre, "network": ft} | held
-    atomic_write_json(cfg.out / "recipe.json", {k: str(v) for k, v in folders.items()} | {"pretrained": True})
+    """Train the recipe's network (after simulating the held walks, and pre-training when ``cfg.pretrain``);
+    returns the folders it made."""
+    rate = data_rate(cfg.data) if cfg.held_walkers > 0 or cfg.pretrain else 0.0
+    folders: dict[str, Path] = {}
+    mix, start = [], []
+    if cfg.held_walkers > 0:
+        held = folders["held"] = simulate_held(cfg, rate)
+        mix = ["data.mix_format=ronin", f"data.mix_root={held.resolve()}",
+               f"data.mix_list={(held / 'mix.txt').resolve()}", f"data.mix_share={cfg.mix_share}"]
+    if cfg.pretrain:
+        sim = folders["sim"] = simulate(cfg, rate)
+        sim_data = DataConfig(format="ronin", root=str(sim), train_list=str(sim / "pretrain_train.txt"),
+                              val_list=str(sim / "list_val.txt"), cache_dir=cfg.data.cache_dir)
+        pre = folders["pretrain"] = _train(cfg.out / "pretrain", sim_data, IMOT_I + IMOT_I_TRAIN + SENSOR_AUGMENT
+                                           + _budget(cfg, cfg.pretrain_budget_min) + cfg.overrides)
+        start = [f"train.lr={cfg.finetune_lr}", f"train.init_from={(pre / 'checkpoint_last.pt').resolve()}"]
+    folders["network"] = _train(cfg.out / "network", cfg.data, IMOT_I + IMOT_I_TRAIN + SENSOR_AUGMENT + start
+                                + _budget(cfg, cfg.finetune_budget_min) + mix + cfg.overrides)
+    atomic_write_json(cfg.out / "recipe.json", {k: str(v) for k, v in folders.items()} | {"pretrained": cfg.pretrain})
     return folders

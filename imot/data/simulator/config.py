@@ -82,7 +82,8 @@ class SimConfig:
     #: The walkers' pace: each one's cadence at its preferred speed [steps/s] drawn uniformly from
     #: ``walker_cadence_hz``, its step length as a share of its height from ``walker_step_ratio`` (the defaults:
     #: what every committed result used). Narrowed, they simulate walkers at a user's own pace (a cadence and step
-    #: length measured on the user's walks, e.g. by benchmarks/sim_vs_real.py); the same random draws either way.
+    #: length measured on the user's walks: :func:`imot.data.simulator.pace.match_pace` finds them); the same random
+    #: draws either way.
     walker_cadence_hz: tuple[float, float] = WALKER_CADENCE_HZ
     walker_step_ratio: tuple[float, float] = WALKER_STEP_RATIO
 

@@ -44,9 +44,9 @@ class Pace:
 def walk_pace(acc: np.ndarray, pos: np.ndarray, rate_hz: float) -> Pace:
     """``acc``: (N, 3) acceleration in the global frame, z up (gravity in or out: its mean is removed);
     ``pos``: (N, 3) ground-truth positions [m]. Raises ``ValueError`` for a walk too short or too still."""
-    *_, speed, moving, cadence = walk(acc, pos, rate_hz)
-    v = float(np.median(speed[moving]))
-    return Pace(cadence_hz=cadence, step_m=v / cadence, speed_mps=v, walking_s=float(moving.sum() / rate_hz))
+    w = walk(acc, pos, rate_hz)
+    v = float(np.median(w.speed[w.moving]))
+    return Pace(cadence_hz=w.step_hz, step_m=v / w.step_hz, speed_mps=v, walking_s=float(w.moving.sum() / rate_hz))
 
 
 def pooled_pace(paces: list[Pace]) -> Pace:

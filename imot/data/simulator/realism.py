@@ -8,6 +8,7 @@ point), so the simulator must get that relation right, not just the overall acce
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from scipy.signal import butter, hilbert, sosfiltfilt
@@ -51,10 +52,20 @@ def _lead_deg(h_a: np.ndarray, h_b: np.ndarray) -> float:
     return float(np.degrees(np.angle(np.mean(h_a * np.conj(h_b)))))
 
 
-def walk(acc: np.ndarray, pos: np.ndarray, rate_hz: float
-         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
-    """The checked input (acc, pos), the direction of travel and speed (:func:`travel`), where the walker moves
-    and the step frequency (the strongest vertical frequency in 1.0-2.6 Hz)."""
+class Walk(NamedTuple):
+    """A walk checked and measured once, for the statistics below and the walker's pace (pace.walk_pace)."""
+
+    acc: np.ndarray  # (N, 3) float64, as given
+    pos: np.ndarray  # (N, 3) float64
+    ahead: np.ndarray  # (N, 2) unit direction of travel (:func:`travel`)
+    speed: np.ndarray  # (N,) [m/s] (:func:`travel`)
+    moving: np.ndarray  # (N,) bool: faster than MOVING_SPEED
+    step_hz: float  # the strongest vertical frequency in 1.0-2.6 Hz
+
+
+def walk(acc: np.ndarray, pos: np.ndarray, rate_hz: float) -> Walk:
+    """Check a walk (shapes, finite, at least 10 s, at least 5 s moving) and measure what every statistic here
+    needs; ``ValueError`` says what is wrong."""
     acc, pos = np.asarray(acc, dtype=np.float64), np.asarray(pos, dtype=np.float64)
     if acc.ndim != 2 or acc.shape[1] != 3 or pos.shape != acc.shape:
         raise ValueError(f"acc and pos must both be (N, 3), got {acc.shape} and {pos.shape}")
@@ -70,7 +81,7 @@ def walk(acc: np.ndarray, pos: np.ndarray, rate_hz: float
     freq = np.fft.rfftfreq(vertical.size, 1.0 / rate_hz)
     power = np.abs(np.fft.rfft(vertical)) ** 2
     band = (freq > 1.0) & (freq < 2.6)
-    return acc, pos, ahead, speed, moving, float(freq[band][np.argmax(power[band])])
+    return Walk(acc, pos, ahead, speed, moving, float(freq[band][np.argmax(power[band])]))
 
 
 def step_band(acc: np.ndarray, pos: np.ndarray, rate_hz: float, gyro: np.ndarray | None = None) -> StepBand:
