@@ -15,6 +15,9 @@ existed gets it added).
 
     python benchmarks/finetune_study.py --pretrained RECIPE/pretrain --out results/finetune --seeds 0 1 2
     python benchmarks/finetune_study.py --pretrained RECIPE/pretrain --sim RECIPE/sim --arms cotrain replay
+
+Another split (``--train-walks``, ``--val-walks``, ``--test-walks``), e.g. a placement left out of the real walks:
+train on the trolley walks, test on the held ones, with the recipe's held walkers (``--held-placements``) or not.
 """
 
 from __future__ import annotations
@@ -59,7 +62,8 @@ def run_arm(arm: str, seed: int, args: argparse.Namespace, lists: dict[str, Path
 
         run_recipe(RecipeConfig(data=data, out=folder / "recipe", finetune_budget_min=args.budget,
                                 held_walkers=args.held_walkers, held_minutes=args.held_minutes,
-                                mix_share=args.mix_share, pace_list=str(lists["pace"]), seed=seed, device="cpu",
+                                mix_share=args.mix_share, pace_list=str(lists["pace"]),
+                                held_placements=tuple(args.held_placements), seed=seed, device="cpu",
                                 threads=args.threads, progress=False, overrides=[f"train.epochs={args.epochs}"]))
     elif not (run / "summary.json").exists():
         over = IMOT_I + IMOT_I_TRAIN + SENSOR_AUGMENT + [
@@ -113,6 +117,11 @@ def main() -> None:
     ap.add_argument("--held-minutes", type=float, default=1.0, help="arm held: minutes each of them walks")
     ap.add_argument("--pace-walks", nargs="+", default=list(PACE_WALKS),
                     help="arm held: the training walks whose pace the held walkers take")
+    ap.add_argument("--held-placements", nargs="+", default=["handheld"],
+                    help="arm held: the placements the simulated walkers carry the phone in, in turn")
+    ap.add_argument("--train-walks", nargs="+", default=list(TWO_WALKS), help="the training walks")
+    ap.add_argument("--val-walks", nargs="+", default=[], help="the validation walks (default LISTS/val.txt)")
+    ap.add_argument("--test-walks", nargs="+", default=[], help="the test walks (default LISTS/test_unseen.txt)")
     ap.add_argument("--tta-rotations", type=int, default=4, help="also score with this many turns (1: only as trained)")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--cache-dir", default=".imot_cache")
@@ -121,13 +130,16 @@ def main() -> None:
         ap.error("arms finetune and replay start from --pretrained RUN_OR_CHECKPOINT")
     Path(args.out).mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp())
-    (tmp / "train.txt").write_text("\n".join(TWO_WALKS) + "\n")
-    (tmp / "pace.txt").write_text("\n".join(args.pace_walks) + "\n")
-    lists = {"train": tmp / "train.txt", "val": Path(args.lists) / "val.txt",
-             "test": Path(args.lists) / "test_unseen.txt", "pace": tmp / "pace.txt"}
+    lists = {"val": Path(args.lists) / "val.txt", "test": Path(args.lists) / "test_unseen.txt"}
+    for name, walks in (("train", args.train_walks), ("pace", args.pace_walks), ("val", args.val_walks),
+                        ("test", args.test_walks)):
+        if walks:
+            lists[name] = tmp / f"{name}.txt"
+            lists[name].write_text("\n".join(walks) + "\n")
     rows = {arm: [run_arm(arm, s, args, lists) for s in args.seeds] for arm in args.arms}
     keys = [key for k in sorted({1, args.tta_rotations}) for key in _scores(k)]
-    print(f"| training on 2 OxIOD walks | seeds | {' | '.join(f'{k} [m]' for k in keys)} | test ATE per seed |")
+    head = " | ".join(f"{k} [m]" for k in keys)
+    print(f"| training on {len(args.train_walks)} OxIOD walks | seeds | {head} | test ATE per seed |")
     print("|---|---|" + "---|" * (len(keys) + 1))
     for arm, arm_rows in rows.items():
         cells = []

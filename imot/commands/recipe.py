@@ -42,6 +42,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--pace-list", default=None,
                    help="with --held-walkers: the held walks to measure the pace on (default --train-list; "
                         "a trolley's or bag's steps are not the walker's cadence)")
+    p.add_argument("--held-placements", nargs="+", default=None, metavar="PLACEMENT",
+                   help="with --held-walkers: where the simulated people carry the phone, in turn (default "
+                        "handheld; e.g. handheld trolley for a placement without recordings of its own)")
     p.add_argument("--mix-share", type=_args.probability, default=0.5,
                    help="with --held-walkers: share of each epoch's windows from the held walks, in (0, 1) "
                         "(default 0.5)")
@@ -71,6 +74,14 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--mix-share must lie strictly between 0 and 1, got {args.mix_share:g}")
     if args.held_walkers == 0 and args.pace_list:
         raise UsageError("--pace-list sets the pace of the simulated held walks, which --held-walkers 0 leaves out")
+    placements = tuple(args.held_placements or ("handheld",))
+    if args.held_walkers == 0 and args.held_placements:
+        raise UsageError("--held-placements places the simulated held walkers, which --held-walkers 0 leaves out")
+    from imot.data.simulator.config import PLACEMENTS
+
+    bad = [p for p in placements if p not in PLACEMENTS] or [p for p in placements if placements.count(p) > 1]
+    if bad:
+        raise UsageError(f"--held-placements {bad[0]!r}: give each of {', '.join(PLACEMENTS)} at most once")
     out = check_output_dir(args.out, [args.root, args.train_list, args.val_list, args.pace_list], "--out")
     data = DataConfig(format=args.dataset, root=str(args.root), train_list=str(args.train_list),
                       val_list=str(args.val_list or ""), cache_dir=args.cache_dir)
@@ -78,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
                        pretrain_budget_min=args.pretrain_budget, finetune_budget_min=args.finetune_budget,
                        finetune_lr=args.finetune_lr, pretrain=args.pretrain, held_walkers=args.held_walkers,
                        held_minutes=args.held_minutes, mix_share=args.mix_share, pace_list=str(args.pace_list or ""),
-                       seed=args.seed, device=args.device,
+                       held_placements=placements, seed=args.seed, device=args.device,
                        threads=args.threads,
                        progress=not args.quiet, overrides=list(args.overrides))
     folders = run_recipe(cfg)

@@ -78,6 +78,9 @@ class RecipeConfig:
     held_minutes: float = 1.0  # each one's length
     mix_share: float = 0.5  # of each epoch's windows, from the held walks
     pace_list: str = ""  # the walks whose pace the held walkers take ("": data.train_list)
+    #: where the simulated walkers carry the phone, in turn (matched to the pace as held phones): another
+    #: placement stands in for one the user has no recordings of
+    held_placements: tuple[str, ...] = ("handheld",)
     seed: int = 0
     device: str = "auto"
     threads: int = 0
@@ -136,7 +139,8 @@ def sequence_paces(seqs: list[PreparedSequence]) -> list[tuple[str, Pace]]:
 
 
 def simulate_held(cfg: RecipeConfig, rate_hz: float) -> Path:
-    """``OUT/held``: simulated held walks at the pace of ``cfg.pace_list``'s walks, listed in ``mix.txt``."""
+    """``OUT/held``: simulated held walks at the pace of ``cfg.pace_list``'s walks, listed in ``mix.txt``; with
+    other ``cfg.held_placements`` the same walkers (matched as held phones) carry the phone in each in turn."""
     from imot.data.simulator import SimConfig, simulate_dataset
     from imot.data.simulator.pace import match_pace, pooled_pace
     from imot.fileio import atomic_write_text
@@ -144,9 +148,10 @@ def simulate_held(cfg: RecipeConfig, rate_hz: float) -> Path:
 
     held = cfg.out / "held"
     asked = {"walkers": cfg.held_walkers, "minutes": cfg.held_minutes, "seed": cfg.seed, "rate_hz": rate_hz,
-             "pace_list": str(cfg.pace_list or cfg.data.train_list)}
+             "pace_list": str(cfg.pace_list or cfg.data.train_list), "placements": list(cfg.held_placements)}
     if (held / "mix.txt").exists():
-        made = json.loads((held / "pace.json").read_text()).get("settings")
+        made = json.loads((held / "pace.json").read_text()).get("settings", {})
+        made.setdefault("placements", ["handheld"])  # a folder from before the placements were a setting
         if made != asked:
             raise DataError(held, f"made with {made}, this run asks for {asked}: give another --out or remove "
                             "the folder")
@@ -156,16 +161,19 @@ def simulate_held(cfg: RecipeConfig, rate_hz: float) -> Path:
                         f"{SimConfig.MIN_RATE_HZ:g} Hz for the held walks (--held-walkers 0 trains without them)")
     walks = sequence_paces(load_split(cfg.data, cfg.pace_list or cfg.data.train_list))
     sc = SimConfig(subjects=cfg.held_walkers, minutes_per_subject=cfg.held_minutes, recordings_per_subject=1,
-                   rate_hz=rate_hz, seed=cfg.seed, placements=("handheld",), placement_change_prob=0.0)
+                   rate_hz=rate_hz, seed=cfg.seed, placements=tuple(cfg.held_placements), placement_change_prob=0.0,
+                   placement_plan="balanced" if len(cfg.held_placements) > 1 else "random")  # one: the draws as before
     try:
         match = match_pace(pooled_pace([p for _, p in walks]), sc)
     except ValueError as e:  # a simulated walk too short or too still to measure
         raise DataError(held, f"the simulated held walks cannot be measured ({e}): give longer --held-minutes"
                         ) from None
     folders = simulate_dataset(held, match.config, progress=cfg.progress)
-    written = sequence_paces(load_paths(DataConfig(format="ronin", root=str(held), cache_dir=""), folders))
-    record = {"settings": asked, "walks": {n: p.to_dict() for n, p in walks},
-              "held_walks": pooled_pace([p for _, p in written]).to_dict()}  # read back: what the mix holds
+    record = {"settings": asked, "walks": {n: p.to_dict() for n, p in walks}}
+    in_hand = [f for f in folders if json.loads((f / "info.json").read_text())["placement"] == "handheld"]
+    if in_hand:  # read back: the pace the mix holds (a trolley's or a bag's steps are not the walker's)
+        written = sequence_paces(load_paths(DataConfig(format="ronin", root=str(held), cache_dir=""), in_hand))
+        record["held_walks"] = pooled_pace([p for _, p in written]).to_dict()
     atomic_write_json(held / "pace.json", match.to_dict() | record)
     names = sorted(f.name for f in folders)
     atomic_write_text(held / "mix.txt", "".join(f"{n}\n" for n in names))
