@@ -172,3 +172,36 @@ def test_recipe_names_a_pace_walk_it_cannot_measure(tmp_path, capsys):
         assert cli_main(argv) == 1  # a data error
     err = capsys.readouterr().err
     assert "still" in err and "no walk to measure the walker's pace" in err and "0.3 m/s" in err
+
+
+def test_recipe_held_walkers_carry_the_phone_in_the_placements_asked_in_turn(tmp_path, capsys):
+    from imot.config import DataConfig
+    from imot.data.errors import DataError
+    from imot.training.recipe import RecipeConfig, simulate_held
+
+    root = tmp_path / "mine"
+    write_ronin_folder(root / "w0", make_walk(1500, rate=RATE, seed=0, name="w0"))
+    (root / "train.txt").write_text("w0\n")
+    data = DataConfig(format="ronin", root=str(root), train_list=str(root / "train.txt"), cache_dir="")
+    cfg = RecipeConfig(data=data, out=tmp_path / "recipe", held_walkers=4, held_minutes=0.5, progress=False,
+                       held_placements=("handheld", "trolley"))
+    held = simulate_held(cfg, RATE)
+    names = (held / "mix.txt").read_text().split()
+    placed = [json.loads((held / n / "info.json").read_text())["placements"] for n in names]
+    assert sorted(p for ps in placed for p in ps) == ["handheld", "handheld", "trolley", "trolley"]
+    pace = json.loads((held / "pace.json").read_text())
+    assert pace["settings"]["placements"] == ["handheld", "trolley"]
+    # read back on the held phones only: a trolley feels no steps of the walker's
+    assert pace["held_walks"]["cadence_hz"] == pytest.approx(pace["target"]["cadence_hz"], rel=0.04)
+    assert pace["held_walks"]["walking_s"] < 0.75 * pace["achieved"]["walking_s"]  # two walks of the four
+    with pytest.raises(DataError, match="made with"):  # other placements: not the walks made
+        simulate_held(RecipeConfig(data=data, out=cfg.out, held_walkers=4, held_minutes=0.5, progress=False), RATE)
+    # a folder from before the placements were recorded reads as held phones
+    del pace["settings"]["placements"]
+    (held / "pace.json").write_text(json.dumps(pace))
+    assert simulate_held(RecipeConfig(data=data, out=cfg.out, held_walkers=4, held_minutes=0.5, progress=False,
+                                      held_placements=("handheld",)), RATE) == held
+    assert cli_main(_argv(tmp_path, "--held-placements", "handheld", "pokcet")) == 2
+    assert "pokcet" in capsys.readouterr().err
+    assert cli_main(_argv(tmp_path, "--held-walkers", "0", "--held-placements", "trolley")) == 2
+    assert "--held-placements" in capsys.readouterr().err
