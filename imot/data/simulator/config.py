@@ -16,9 +16,10 @@ import numpy as np
 #: Placements the simulator knows. "pocket" is a front trouser pocket (RIDI's "leg"), "swing" a phone held in a
 #: swinging hand, "body" a phone strapped to the chest.
 PLACEMENTS = ("handheld", "swing", "pocket", "bag", "body", "trolley")
-#: ``SimConfig.step_dynamics`` values: the step motion measured on OxIOD (version 5), version 4's (the same with
-#: the chest-strapped phone still on the trunk's rigid lever) or versions 1-3's.
-STEP_DYNAMICS = ("oxiod", "v4", "v3")
+#: ``SimConfig.step_dynamics`` values: the step motion and the trolley's vibration measured on OxIOD (version 6),
+#: version 5's (the same with the trolley shaken by tones of 8-30 Hz), version 4's (version 5's with the
+#: chest-strapped phone still on the trunk's rigid lever) or versions 1-3's.
+STEP_DYNAMICS = ("oxiod", "v5", "v4", "v3")
 
 
 def check_step_dynamics(value: str) -> str:
@@ -78,7 +79,7 @@ class SimConfig:
     #: cue to their direction). "v3": versions 1-3's step motion, under which the trunk's pitch cancelled the surge
     #: at the hand (0.1-0.3 of the vertical, the lead anywhere) and the trolley bounced vertically five times as
     #: much as OxIOD's. Same random draws in all three.
-    step_dynamics: Literal["oxiod", "v4", "v3"] = "oxiod"
+    step_dynamics: Literal["oxiod", "v5", "v4", "v3"] = "oxiod"
     #: The walkers' pace: each one's cadence at its preferred speed [steps/s] drawn uniformly from
     #: ``walker_cadence_hz``, its step length as a share of its height from ``walker_step_ratio`` (the defaults:
     #: what every committed result used). Narrowed, they simulate walkers at a user's own pace (a cadence and step

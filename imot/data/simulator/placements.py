@@ -182,14 +182,18 @@ class Placement:
 #: their own pendulum motion sets: the arm rises at both ends of its swing (a step-rate vertical term of
 #: 0.62 m x A^2 / 4, 9-27 mm for the 14-24 degree swing, against the trunk's 12-22 mm bounce) and its step-rate
 #: harmonic moves the hand fore and aft by 22-54 mm (the trunk's surge 11-22), so neither shows the trunk's cue.
-CARRIED = {"oxiod": ("handheld", "body", "swing", "bag"), "v4": ("handheld",), "v3": ()}
+CARRIED = {"oxiod": ("handheld", "body", "swing", "bag"), "v5": ("handheld", "body", "swing", "bag"),
+           "v4": ("handheld",), "v3": ()}
 
 #: The trolley's step jolts by ``SimConfig.step_dynamics``: (share of version 3's fore-aft size, vertical share of
 #: the fore-aft). From version 4 on (step dynamics "oxiod", "v4"): on OxIOD's six trolley training and validation
 #: walks the phone's step-band acceleration is 0.042-0.068 m/s^2 RMS fore and aft and 0.009-0.011 vertically (the
 #: sensor's floor: the pusher pushes horizontally; the test walk 0.047 and 0.012); version 3's jolts gave 0.07-0.16
 #: and 0.03-0.08, these 0.06-0.07 and 0.003 (realism.step_band, benchmarks/sim_vs_real.py).
-TROLLEY_JOLT = {"oxiod": (0.45, 0.0), "v4": (0.45, 0.0), "v3": (1.0, 0.5)}
+TROLLEY_JOLT = {"oxiod": (0.45, 0.0), "v5": (0.45, 0.0), "v4": (0.45, 0.0), "v3": (1.0, 0.5)}
+#: The step dynamics whose trolley vibrates as OxIOD's (:mod:`imot.data.simulator.vibration`, version 6) instead of
+#: with versions 1-5's tones in its pose.
+MEASURED_VIBRATION = ("oxiod",)
 
 
 def make_placement(name: str, rng: np.random.Generator, rate_hz: float = 200.0, locked: bool = False,
@@ -241,6 +245,8 @@ def make_placement(name: str, rng: np.random.Generator, rate_hz: float = 200.0, 
     if name == "trolley":
         share, jolt_vertical = TROLLEY_JOLT[step_dynamics]
         pend[3] *= share
+        if step_dynamics in MEASURED_VIBRATION:  # no tones in the pose (drawn all the same, for the later draws)
+            pend[0] = pend[1] = pend[2] = 0.0
     return Placement(
         name=name,
         base_q=base,

@@ -17,17 +17,20 @@ from imot import rotations
 from imot.data.sequence import Sequence
 from imot.data.simulator.body import Walker
 from imot.data.simulator.config import SimConfig, Subject, sample_subject
-from imot.data.simulator.placements import Placement, blend_poses, make_placement, smoothstep5
+from imot.data.simulator.placements import MEASURED_VIBRATION, Placement, blend_poses, make_placement, smoothstep5
 from imot.data.simulator.planner import Plan, control_spline, plan_path
 from imot.data.simulator.sensors import DeviceModel, measure, sample_device, true_kinematics, true_kinematics_exact
+from imot.data.simulator.vibration import add_trolley_vibration
 
 TROLLEY_HEIGHT_M = 0.95
 #: info.json's simulator version by (pendulum phases, step dynamics): 1 drew the phases uniformly, 3 locks them to
 #: the gait with a passive pendulum's bag (2, at commit 16c0f5c only, locked them with version 1's bag amplitudes), 4
 #: adds the step motion measured on OxIOD (SimConfig.step_dynamics "v4"), 5 carries the chest-strapped phone and the
-#: shoulder's pendulums as 4 carries the held one ("oxiod"). Other mixes have no number (None); info.json records
-#: both settings whatever the version.
-SIMULATOR_VERSION = {("uniform", "v3"): 1, ("gait", "v3"): 3, ("gait", "v4"): 4, ("gait", "oxiod"): 5}
+#: shoulder's pendulums as 4 carries the held one ("v5"), 6 vibrates the trolley as OxIOD's ("oxiod",
+#: :mod:`imot.data.simulator.vibration`). Other mixes have no number (None); info.json records both settings
+#: whatever the version.
+SIMULATOR_VERSION = {("uniform", "v3"): 1, ("gait", "v3"): 3, ("gait", "v4"): 4, ("gait", "v5"): 5,
+                     ("gait", "oxiod"): 6}
 BLEND_S = 2.0  # duration of a placement change
 
 
@@ -207,6 +210,8 @@ def simulate_recording(config: SimConfig | None = None, subject: int = 0, record
     n = int(round(duration_s * cfg.rate_hz))
     rel_t = np.arange(n) / cfg.rate_hz
     truth = _truth(_pose_of(walker, subj, pl_a, pl_b, t_switch), walker, plan, rel_t, exact_derivatives)
+    if first == "trolley" and cfg.step_dynamics in MEASURED_VIBRATION:  # its own draws: the others stay as they were
+        add_trolley_vibration(truth, cfg.rate_hz, np.random.default_rng([seed, 104729, subject, recording, 6]))
     t0 = float(np.round(rng.uniform(20.0, 300.0), 3))  # seconds since boot, as phones stamp them
     t = t0 + rel_t
     dev = sample_device(rng, cfg.noise)

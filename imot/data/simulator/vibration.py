@@ -1,0 +1,81 @@
+"""A pushed trolley's wheel vibration as OxIOD's trolley phone measures it (the simulator's version 6).
+
+Why: on a trolley the phone feels no gait (its vertical step band is at the sensor's floor), so its vibration is
+the only cue to how fast it rolls. On OxIOD's seven trolley walks (benchmarks/trolley_vibration.py) the phone's
+3-49 Hz acceleration, in 1 s windows, follows the trolley's speed (correlation 0.88-0.93, RMS 0.72-0.95 m/s^2
+per m/s, no offset), broadband, as strong fore and aft and sideways as vertically (per m/s: 0.37-0.48 fore-aft,
+0.28-0.47 lateral, 0.59-0.78 vertical), and it turns the phone little (0.01-0.04 rad/s about the vertical and
+fore-aft axes, 0.06-0.11 about the lateral one). Versions 1-5 shook the trolley's pose with six tones of 8-30 Hz,
+kept under 0.15 x the sample rate for the truth's finite differences (8-15 Hz at OxIOD's 100 Hz), nearly all of
+it vertical, with a tilt that turned the phone at 0.1 rad/s, and scaled by the gait's on/off envelope, not the
+speed. Vibration of 0.5 m/s^2 at 20 Hz moves the phone by 30 micrometres, so it is added to the specific force
+and angular rate rather than to the pose (the truth's positions are the trolley's own; its velocity and
+acceleration are not changed either, so the phone's measured force differs from the derivative of its path by
+the vibration alone).
+
+The model: stationary Gaussian noise with the amplitude spectral density :data:`ASD` (the mean of OxIOD's five
+trolley training walks, trolley/data1/7 and trolley/data2/1-4, measured with their Vicon speed divided out), in
+the trolley's frame (fore-aft, left, up), times the trolley's speed at each instant, times one gain per walk drawn
+in :data:`GAIN_RANGE` (the second recording session's trolley reads 0.9 of the template, the first 1.25). Nothing
+is known above 50 Hz (OxIOD samples at 100 Hz), so the spectrum stops there at any rate.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from imot import rotations
+
+#: Band centres [Hz] of :data:`ASD`: 2 Hz bands from 3 to 49 Hz.
+BAND_HZ = np.arange(4.0, 49.0, 2.0)
+#: Amplitude spectral density per m/s of the trolley's speed, per band: rows acceleration fore-aft, left, up
+#: [m/s^2 / sqrt(Hz)], then angular rate about those axes [rad/s / sqrt(Hz)] (OxIOD's five trolley training
+#: walks, Welch's method over 2 s segments of the walking stretches, the root of the mean power).
+ASD = np.array([
+    [0.0493, 0.0404, 0.0452, 0.0415, 0.0405, 0.0473, 0.0510, 0.0566, 0.0711, 0.0935, 0.1022, 0.1151,
+     0.1049, 0.0773, 0.0593, 0.0491, 0.0371, 0.0236, 0.0177, 0.0167, 0.0170, 0.0179, 0.0190],
+    [0.0652, 0.0716, 0.0895, 0.0798, 0.0738, 0.0758, 0.0593, 0.0406, 0.0371, 0.0414, 0.0386, 0.0363,
+     0.0317, 0.0265, 0.0238, 0.0233, 0.0242, 0.0257, 0.0294, 0.0339, 0.0324, 0.0268, 0.0237],
+    [0.0281, 0.0277, 0.0433, 0.0501, 0.0729, 0.1282, 0.1976, 0.1986, 0.2228, 0.1862, 0.0948, 0.0454,
+     0.0316, 0.0224, 0.0173, 0.0156, 0.0134, 0.0113, 0.0101, 0.0095, 0.0093, 0.0089, 0.0084],
+    [0.0065, 0.0054, 0.0057, 0.0048, 0.0043, 0.0045, 0.0047, 0.0051, 0.0058, 0.0057, 0.0041, 0.0034,
+     0.0030, 0.0025, 0.0023, 0.0022, 0.0023, 0.0021, 0.0021, 0.0021, 0.0021, 0.0020, 0.0019],
+    [0.0038, 0.0030, 0.0032, 0.0033, 0.0049, 0.0090, 0.0147, 0.0179, 0.0239, 0.0239, 0.0169, 0.0134,
+     0.0117, 0.0091, 0.0079, 0.0079, 0.0071, 0.0055, 0.0041, 0.0035, 0.0032, 0.0033, 0.0032],
+    [0.0052, 0.0032, 0.0026, 0.0017, 0.0013, 0.0013, 0.0011, 0.0010, 0.0011, 0.0012, 0.0012, 0.0013,
+     0.0013, 0.0013, 0.0015, 0.0016, 0.0016, 0.0016, 0.0016, 0.0018, 0.0020, 0.0019, 0.0018],
+])
+#: Where the spectrum is (below: the pusher's step jolts, placements.TROLLEY_JOLT; above: not measured).
+BAND_EDGES_HZ = (3.0, 49.0)
+#: One gain per walk on :data:`ASD` (OxIOD's two trolley sessions read 0.9 and 1.25 of it).
+GAIN_RANGE = (0.85, 1.3)
+
+
+def vibration_noise(n: int, rate_hz: float, rng: np.random.Generator) -> np.ndarray:
+    """(n, 6) stationary noise whose amplitude spectral density is :data:`ASD` (for 1 m/s), by channel."""
+    freq = np.fft.rfftfreq(n, 1.0 / rate_hz)
+    inside = (freq >= BAND_EDGES_HZ[0]) & (freq <= BAND_EDGES_HZ[1])
+    shape = np.stack([np.interp(freq, BAND_HZ, row) * inside for row in ASD], axis=1)
+    white = np.fft.rfft(rng.standard_normal((n, ASD.shape[0])), axis=0)
+    return np.fft.irfft(white * shape * np.sqrt(rate_hz / 2.0), n=n, axis=0)  # unit white: PSD 2 / rate
+
+
+def add_trolley_vibration(truth: dict[str, np.ndarray], rate_hz: float, rng: np.random.Generator) -> None:
+    """Add the wheel vibration to ``truth``'s specific force and angular rate (device frame), in place, in
+    proportion to the trolley's horizontal speed (its velocity averaged over 0.5 s: the vibration's own motion
+    left out)."""
+    n = truth["vel"].shape[0]
+    gain = rng.uniform(*GAIN_RANGE)
+    k = max(1, int(round(0.5 * rate_hz)))
+    vel = np.stack([np.convolve(truth["vel"][:, i], np.ones(k) / k, mode="same") for i in range(2)], axis=1)
+    speed = np.linalg.norm(vel, axis=1)
+    ahead = vel / np.maximum(speed[:, None], 1e-9)
+    left = np.stack([-ahead[:, 1], ahead[:, 0]], axis=1)
+    noise = vibration_noise(n, rate_hz, rng) * (gain * speed)[:, None]
+
+    def to_world(x: np.ndarray) -> np.ndarray:
+        return np.concatenate([x[:, :1] * ahead + x[:, 1:2] * left, x[:, 2:3]], axis=1)
+
+    to_device = rotations.conjugate(truth["ori"])
+    truth["specific_force"] = truth["specific_force"] + rotations.rotate(to_device, to_world(noise[:, :3]))
+    truth["gyro"] = truth["gyro"] + rotations.rotate(to_device, to_world(noise[:, 3:]))
