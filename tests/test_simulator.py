@@ -222,10 +222,11 @@ def test_cli_writes_dataset(tmp_path, capsys):
     info = json.loads((tmp_path / "s000_1" / "info.json").read_text())
     assert info["placement"] == "trolley"
     sim = info["simulator"]
-    assert (sim["pendulum_phases"], sim["step_dynamics"], sim["version"]) == ("gait", "oxiod", 5)  # the default
+    assert (sim["pendulum_phases"], sim["step_dynamics"], sim["version"]) == ("gait", "oxiod", 6)  # the default
     for flags, want in ((["--pendulum-phases", "uniform", "--step-dynamics", "v3"], ("uniform", "v3", 1)),
                         (["--step-dynamics", "v3"], ("gait", "v3", 3)),
                         (["--step-dynamics", "v4"], ("gait", "v4", 4)),
+                        (["--step-dynamics", "v5"], ("gait", "v5", 5)),
                         (["--pendulum-phases", "uniform"], ("uniform", "oxiod", None))):  # a mix without a number
         out = tmp_path / "_".join(want[:2])
         assert cli_main(["simulate", "--out", str(out), "--subjects", "1", "--minutes-per-subject", "0.1",
@@ -234,7 +235,7 @@ def test_cli_writes_dataset(tmp_path, capsys):
         assert (sim["pendulum_phases"], sim["step_dynamics"], sim["version"]) == want
     with pytest.raises(ValueError, match="pendulum_phases must be 'uniform' or 'gait'"):
         SimConfig(pendulum_phases="locked")
-    with pytest.raises(ValueError, match="step_dynamics must be one of 'oxiod', 'v4', 'v3'"):
+    with pytest.raises(ValueError, match="step_dynamics must be one of 'oxiod', 'v5', 'v4', 'v3'"):
         SimConfig(step_dynamics="real")
     assert cli_main(["simulate", "--out", str(tmp_path), "--rate", "10"]) == 2
     (tmp_path / "file").write_text("x")
@@ -534,3 +535,35 @@ def test_step_band_refuses_what_it_cannot_measure():
     bad[7, 2] = np.nan
     with pytest.raises(ValueError, match="NaN"):
         step_band(bad, np.zeros((2000, 3)), 100.0)
+
+
+def _sim_vibration(k: int, step_dynamics: str):
+    from imot.data.simulator.realism import vibration
+
+    cfg = SimConfig(rate_hz=100.0, step_dynamics=step_dynamics, environments=("room",))
+    rec = simulate_recording(cfg, subject=k, recording=1, duration_s=60.0, placement="trolley", change_to="trolley")
+    q = rec.truth["ori"]
+    return vibration(rotations.rotate(q, rec.streams["acce"]), rotations.rotate(q, rec.streams["gyro"]),
+                     rec.truth["pos"], 100.0)
+
+
+def test_the_trolley_vibrates_as_oxiods_in_proportion_to_its_speed():
+    """OxIOD's seven trolley walks (benchmarks/trolley_vibration.py): 3-49 Hz acceleration per m/s of speed
+    0.37-0.47 fore and aft, 0.26-0.45 sideways, 0.58-0.76 up, angular rate 0.06-0.12 rad/s per m/s, 1 s windows
+    correlated with the speed by 0.88-0.93. Version 5 shook the trolley almost only vertically (0.04-0.15 fore and
+    aft and sideways)."""
+    for k in range(3):
+        v = _sim_vibration(k, "oxiod")
+        fa, lat, up = v.per_mps
+        assert 0.3 < fa < 0.6 and 0.2 < lat < 0.55 and 0.45 < up < 0.95, v
+        assert 0.04 < v.gyro_per_mps < 0.15 and v.correlation > 0.85, v
+        old = _sim_vibration(k, "v5")
+        assert old.per_mps[0] < 0.2 and old.per_mps[1] < 0.1, old
+    # the other placements are as before, the trolley's path too but for either version's vibration (under 1 mm)
+    for placement in ("trolley", "pocket"):
+        new, old = (simulate_recording(SimConfig(rate_hz=100.0, environments=("room",), step_dynamics=d), subject=1,
+                                       recording=1, duration_s=20.0, placement=placement, change_to=placement)
+                    for d in ("oxiod", "v5"))
+        np.testing.assert_allclose(new.truth["pos"], old.truth["pos"], rtol=0, atol=1e-3)
+        same = np.array_equal(new.streams["acce"], old.streams["acce"])
+        assert same == (placement == "pocket")

@@ -122,3 +122,37 @@ def step_cycle(acc: np.ndarray, pos: np.ndarray, rate_hz: float, bins: int = 36)
     np.add.at(sums, b[moving], comp[moving])
     counts = np.bincount(b[moving], minlength=bins)[:, None]
     return sums / np.maximum(counts, 1)
+
+
+@dataclass(frozen=True)
+class Vibration:
+    """A walk's 3-49 Hz motion (a trolley's wheel vibration), in 1 s windows, against its speed."""
+
+    per_mps: tuple[float, float, float]  # acceleration RMS fore-aft, left, up [m/s^2] per m/s of speed
+    gyro_per_mps: float  # angular rate RMS [rad/s] per m/s
+    correlation: float  # of the windows' acceleration RMS with their speed
+
+    @property
+    def total_per_mps(self) -> float:
+        return float(np.sqrt(np.sum(np.square(self.per_mps))))
+
+
+def vibration(acc: np.ndarray, gyro: np.ndarray, pos: np.ndarray, rate_hz: float) -> Vibration:
+    """``acc``, ``gyro``: (N, 3) in the global frame, z up; ``pos``: (N, 3) [m]. The per-m/s figures are RMS
+    over the walking stretches over their median speed (the vibration of a trolley grows with its speed)."""
+    w = walk(acc, pos, rate_hz)
+    gyro = np.asarray(gyro, dtype=np.float64)
+    hi = min(49.0, 0.45 * rate_hz)
+    sos = butter(4, [3.0, hi], "band", fs=rate_hz, output="sos")
+    a, g = sosfiltfilt(sos, w.acc, axis=0), sosfiltfilt(sos, gyro, axis=0)
+    left = np.stack([-w.ahead[:, 1], w.ahead[:, 0]], axis=1)
+    comp = np.stack([(a[:, :2] * w.ahead).sum(axis=1), (a[:, :2] * left).sum(axis=1), a[:, 2]], axis=1)
+    v = float(np.median(w.speed[w.moving]))
+    per = np.sqrt(np.mean(comp[w.moving] ** 2, axis=0)) / v
+    g_per = float(np.sqrt(np.mean(np.sum(g[w.moving] ** 2, axis=1)))) / v
+    k = int(rate_hz)
+    n = comp.shape[0] // k
+    rms = np.sqrt(np.mean(np.sum(comp[: n * k] ** 2, axis=1).reshape(n, k), axis=1))
+    speed = w.speed[: n * k].reshape(n, k).mean(axis=1)
+    return Vibration(per_mps=(float(per[0]), float(per[1]), float(per[2])), gyro_per_mps=g_per,
+                     correlation=float(np.corrcoef(rms, speed)[0, 1]))

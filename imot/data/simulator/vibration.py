@@ -8,10 +8,10 @@ per m/s, no offset), broadband, as strong fore and aft and sideways as verticall
 fore-aft axes, 0.06-0.11 about the lateral one). Versions 1-5 shook the trolley's pose with six tones of 8-30 Hz,
 kept under 0.15 x the sample rate for the truth's finite differences (8-15 Hz at OxIOD's 100 Hz), nearly all of
 it vertical, with a tilt that turned the phone at 0.1 rad/s, and scaled by the gait's on/off envelope, not the
-speed. Vibration of 0.5 m/s^2 at 20 Hz moves the phone by 30 micrometres, so it is added to the specific force
-and angular rate rather than to the pose (the truth's positions are the trolley's own; its velocity and
-acceleration are not changed either, so the phone's measured force differs from the derivative of its path by
-the vibration alone).
+speed. Vibration of 0.5 m/s^2 at 20 Hz moves the phone by 30 micrometres, far under what the truth's
+finite-difference stencils resolve, so it is made as an acceleration and an angular rate and integrated in the
+frequency domain into the velocity, position and orientation it adds (no stencil involved, any frequency under
+Nyquist), so that the truth stays one motion: its acceleration the derivative of its velocity and path.
 
 The model: stationary Gaussian noise with the amplitude spectral density :data:`ASD` (the mean of OxIOD's five
 trolley training walks, trolley/data1/7 and trolley/data2/1-4, measured with their Vicon speed divided out), in
@@ -25,6 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from imot import rotations
+from imot.data.sequence import GRAVITY
 
 #: Band centres [Hz] of :data:`ASD`: 2 Hz bands from 3 to 49 Hz.
 BAND_HZ = np.arange(4.0, 49.0, 2.0)
@@ -60,22 +61,42 @@ def vibration_noise(n: int, rate_hz: float, rng: np.random.Generator) -> np.ndar
     return np.fft.irfft(white * shape * np.sqrt(rate_hz / 2.0), n=n, axis=0)  # unit white: PSD 2 / rate
 
 
+def _integrate(x: np.ndarray, rate_hz: float) -> np.ndarray:
+    """The zero-mean integral of (n, k) ``x`` over time, in the frequency domain (``x`` taken as periodic)."""
+    spec = np.fft.rfft(x, axis=0)
+    freq = np.fft.rfftfreq(x.shape[0], 1.0 / rate_hz)
+    spec[0] = 0.0
+    spec[1:] /= (2j * np.pi * freq[1:])[:, None]
+    return np.fft.irfft(spec, n=x.shape[0], axis=0)
+
+
 def add_trolley_vibration(truth: dict[str, np.ndarray], rate_hz: float, rng: np.random.Generator) -> None:
-    """Add the wheel vibration to ``truth``'s specific force and angular rate (device frame), in place, in
-    proportion to the trolley's horizontal speed (its velocity averaged over 0.5 s: the vibration's own motion
-    left out)."""
+    """Add the wheel vibration to ``truth`` in place, in proportion to the trolley's horizontal speed s(t): the
+    phone moves by d(t) = n(t) s(t) about its path, n stationary noise of :data:`ASD`'s spectrum integrated twice,
+    so its velocity n' s + n s' and acceleration n'' s + 2 n' s' + n s'' are d's derivatives and all three vanish
+    where the trolley stands; likewise its small turns and angular rate; then the specific force of it all."""
     n = truth["vel"].shape[0]
     gain = rng.uniform(*GAIN_RANGE)
-    k = max(1, int(round(0.5 * rate_hz)))
-    vel = np.stack([np.convolve(truth["vel"][:, i], np.ones(k) / k, mode="same") for i in range(2)], axis=1)
-    speed = np.linalg.norm(vel, axis=1)
-    ahead = vel / np.maximum(speed[:, None], 1e-9)
+    dt = 1.0 / rate_hz
+    speed = np.linalg.norm(truth["vel"][:, :2], axis=1)
+    ahead = truth["vel"][:, :2] / np.maximum(speed[:, None], 1e-9)
     left = np.stack([-ahead[:, 1], ahead[:, 0]], axis=1)
-    noise = vibration_noise(n, rate_hz, rng) * (gain * speed)[:, None]
+    s, s1 = gain * speed, gain * np.gradient(speed, dt)
+    s2 = np.gradient(s1, dt)
+    noise = vibration_noise(n, rate_hz, rng)  # n'' for the acceleration, n' for the angular rate
+    acc_n, rate_n = noise[:, :3], noise[:, 3:]
+    vel_n = _integrate(acc_n, rate_hz)
+    pos_n = _integrate(vel_n, rate_hz)
+    turn_n = _integrate(rate_n, rate_hz)
 
-    def to_world(x: np.ndarray) -> np.ndarray:
+    def to_world(x: np.ndarray) -> np.ndarray:  # the trolley's fore-aft, left and up axes (they turn slowly)
         return np.concatenate([x[:, :1] * ahead + x[:, 1:2] * left, x[:, 2:3]], axis=1)
 
-    to_device = rotations.conjugate(truth["ori"])
-    truth["specific_force"] = truth["specific_force"] + rotations.rotate(to_device, to_world(noise[:, :3]))
-    truth["gyro"] = truth["gyro"] + rotations.rotate(to_device, to_world(noise[:, 3:]))
+    truth["pos"] = truth["pos"] + to_world(pos_n * s[:, None])
+    truth["vel"] = truth["vel"] + to_world(vel_n * s[:, None] + pos_n * s1[:, None])
+    truth["acc"] = truth["acc"] + to_world(acc_n * s[:, None] + 2 * vel_n * s1[:, None] + pos_n * s2[:, None])
+    turn, rate = to_world(turn_n * s[:, None]), to_world(rate_n * s[:, None] + turn_n * s1[:, None])
+    q = rotations.canonical(rotations.multiply(rotations.rotvec_quaternion(turn), truth["ori"]))
+    truth["ori"] = q  # turned about world axes by milliradians: the body rate gains that rate seen in the body
+    truth["gyro"] = truth["gyro"] + rotations.rotate(rotations.conjugate(q), rate)
+    truth["specific_force"] = rotations.rotate(rotations.conjugate(q), truth["acc"] + np.array([0.0, 0.0, GRAVITY]))

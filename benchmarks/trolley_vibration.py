@@ -1,0 +1,62 @@
+"""A trolley's wheel vibration, real against simulated: how strong it is per m/s of speed, along which axes, and
+how closely it follows the speed (imot.data.simulator.realism.vibration; 1 s windows, 3-49 Hz).
+
+Real: OxIOD's trolley walks in ../shared/data/oxiod (the acceleration and angular rate turned to the world with
+Vicon's orientation, imot's OxIOD reader). Simulated: trolley walks at OxIOD's 100 Hz, the simulator's version 6
+(the default, imot.data.simulator.vibration) and version 5 (``--step-dynamics v5``) side by side.
+
+Usage: .venv/bin/python benchmarks/trolley_vibration.py [--data ../shared/data/oxiod] [--walkers 6] [--minutes 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import warnings
+from pathlib import Path
+
+from imot import rotations
+from imot.data import read_sequence
+from imot.data.simulator import SimConfig, simulate_recording
+from imot.data.simulator.realism import Vibration, vibration
+
+RATE = 100.0
+
+
+def row(name: str, v: Vibration) -> str:
+    fa, lat, up = v.per_mps
+    return (f"| {name} | {fa:.2f} | {lat:.2f} | {up:.2f} | {v.total_per_mps:.2f} | {v.gyro_per_mps:.3f} | "
+            f"{v.correlation:.2f} |")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--data", default="../shared/data/oxiod")
+    ap.add_argument("--walkers", type=int, default=6, help="simulated trolley walks per version")
+    ap.add_argument("--minutes", type=float, default=3.0, help="minutes each")
+    args = ap.parse_args()
+    print("| walk | fore-aft | left | up | all [m/s^2 per m/s] | angular rate [rad/s per m/s] | "
+          "correlation with speed |")
+    print("|---|---|---|---|---|---|---|")
+    real = sorted(Path(args.data).glob("trolley/*/syn/imu*.csv"))
+    if not real:
+        print(f"(no OxIOD trolley walks under {args.data})")
+    for path in real:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # OxIOD's constant time column: the reader says so and uses 100 Hz
+            seq = read_sequence(path, format="oxiod")
+        name = f"OxIOD {path.parts[-3]}/{path.stem.removeprefix('imu')}"
+        print(row(name, vibration(rotations.rotate(seq.ori_gt, seq.acc), rotations.rotate(seq.ori_gt, seq.gyro),
+                                  seq.pos, seq.rate_hz)))
+    for dynamics, label in (("oxiod", "version 6"), ("v5", "version 5")):
+        cfg = SimConfig(subjects=args.walkers, minutes_per_subject=args.minutes, recordings_per_subject=1,
+                        rate_hz=RATE, placements=("trolley",), step_dynamics=dynamics)
+        for s in range(args.walkers):
+            rec = simulate_recording(cfg, subject=s, recording=1, placement="trolley", change_to="trolley")
+            q = rec.truth["ori"]
+            print(row(f"simulated, {label}, walker {s}",
+                      vibration(rotations.rotate(q, rec.streams["acce"]), rotations.rotate(q, rec.streams["gyro"]),
+                                rec.truth["pos"], RATE)))
+
+
+if __name__ == "__main__":
+    main()
