@@ -68,8 +68,10 @@ class SimConfig:
     #: (dataset.assign_placements), so a split with at least as many recordings as placements holds every one,
     #: and an unseen-subject test does not also test a placement no training walk had.
     placement_plan: Literal["random", "balanced"] = "random"
-    #: "oxiod" (the default since the simulator's version 5): the step-rate motion measured on OxIOD's handheld and
-    #: trolley training walks (benchmarks/sim_vs_real.py, "step band"): a held phone, a chest-strapped one and the
+    #: "oxiod" (the default, the simulator's version 6): version 5 with the trolley's wheel vibration measured on
+    #: OxIOD's trolley walks (broadband, on all three axes, in proportion to its speed: :mod:`.vibration`).
+    #: "v5": version 5, the default before: the step-rate motion measured on OxIOD's handheld and trolley training
+    #: walks (benchmarks/sim_vs_real.py, "step band"): a held phone, a chest-strapped one and the
     #: shoulder's swinging hand and bag are carried along the trunk's centre and heading (the trunk's pitch turns
     #: them without swinging them on a lever, placements.CARRIED) and the trunk's surge is 1.8 times versions 1-3's,
     #: so the phone moves fore and aft at 0.7-0.9 of its vertical step-band acceleration, leading it (OxIOD's held
@@ -78,7 +80,8 @@ class SimConfig:
     #: pendulums) left on the rigid lever (its fore-aft lead 3-114 degrees over eight walkers, so some walk with no
     #: cue to their direction). "v3": versions 1-3's step motion, under which the trunk's pitch cancelled the surge
     #: at the hand (0.1-0.3 of the vertical, the lead anywhere) and the trolley bounced vertically five times as
-    #: much as OxIOD's. Same random draws in all three.
+    #: much as OxIOD's. Versions 1-5 shook the trolley with tones of 8-30 Hz in its pose. Same random draws in all
+    #: four but the trolley's vibration, which version 6 draws apart.
     step_dynamics: Literal["oxiod", "v5", "v4", "v3"] = "oxiod"
     #: The walkers' pace: each one's cadence at its preferred speed [steps/s] drawn uniformly from
     #: ``walker_cadence_hz``, its step length as a share of its height from ``walker_step_ratio`` (the defaults:

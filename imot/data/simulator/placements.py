@@ -9,8 +9,9 @@ screen, z out of the screen.
 - pocket: front trouser pocket, rotating with the thigh at half the step rate;
 - bag: shoulder bag, a pendulum lagging the trunk's motion;
 - body: strapped to the chest;
-- trolley: lying flat on a pushed trolley, with wheel vibration (narrow-band, 8-30 Hz and under 0.15 x the
-  sample rate, scaled by the gait intensity, so zero when stopped).
+- trolley: lying flat on a pushed trolley, jolted by the pusher's steps; its wheel vibration is OxIOD's, added
+  after the pose (:mod:`imot.data.simulator.vibration`, version 6); versions 1-5 shook the pose with tones
+  (8-30 Hz and under 0.15 x the sample rate, scaled by the gait intensity, so zero when stopped).
 The pendulum terms of swing, pocket and bag are locked to the gait (:data:`_PENDULUM_PHASES`), or, as in the
 simulator's version 1, drawn uniformly per recording (``SimConfig.pendulum_phases``).
 Each placement has its own slow wobble (a rotation about the device's own origin, so a still walker still reads
