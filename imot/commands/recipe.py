@@ -44,7 +44,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "a trolley's or bag's steps are not the walker's cadence)")
     p.add_argument("--held-placements", nargs="+", default=None, metavar="PLACEMENT",
                    help="with --held-walkers: where the simulated people carry the phone, in turn (default "
-                        "handheld; e.g. handheld trolley for a placement without recordings of its own)")
+                        "handheld; e.g. handheld trolley for a placement without recordings of its own; on OxIOD "
+                        "simulated trolleys did not help a real one: docs/results/robustness)")
     p.add_argument("--mix-share", type=_args.probability, default=0.5,
                    help="with --held-walkers: share of each epoch's windows from the held walks, in (0, 1) "
                         "(default 0.5)")
