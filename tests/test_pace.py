@@ -201,6 +201,11 @@ def test_recipe_held_walkers_carry_the_phone_in_the_placements_asked_in_turn(tmp
     (held / "pace.json").write_text(json.dumps(pace))
     assert simulate_held(RecipeConfig(data=data, out=cfg.out, held_walkers=4, held_minutes=0.5, progress=False,
                                       held_placements=("handheld",)), RATE) == held
+    out = tmp_path / "cli"
+    argv = _argv(tmp_path, "--held-walkers", "2", "--held-minutes", "0.5", "--held-placements", "trolley", "pocket")
+    assert cli_main([*argv, "--out", str(out)]) == 0  # the last --out wins
+    placed = sorted(json.loads(f.read_text())["placement"] for f in (out / "held").glob("*/info.json"))
+    assert placed == ["pocket", "trolley"]  # the command line's placements reach the held walks
     assert cli_main(_argv(tmp_path, "--held-placements", "handheld", "pokcet")) == 2
     assert "pokcet" in capsys.readouterr().err
     assert cli_main(_argv(tmp_path, "--held-walkers", "0", "--held-placements", "trolley")) == 2

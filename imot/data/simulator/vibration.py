@@ -1,23 +1,22 @@
 """A pushed trolley's wheel vibration as OxIOD's trolley phone measures it (the simulator's version 6).
 
 Why: on a trolley the phone feels no gait (its vertical step band is at the sensor's floor), so its vibration is
-the only cue to how fast it rolls. On OxIOD's seven trolley walks (benchmarks/trolley_vibration.py) the phone's
-3-49 Hz acceleration, in 1 s windows, follows the trolley's speed (correlation 0.88-0.93, RMS 0.72-0.95 m/s^2
-per m/s, no offset), broadband, as strong fore and aft and sideways as vertically (per m/s: 0.37-0.48 fore-aft,
-0.28-0.47 lateral, 0.59-0.78 vertical), and it turns the phone little (0.01-0.04 rad/s about the vertical and
-fore-aft axes, 0.06-0.11 about the lateral one). Versions 1-5 shook the trolley's pose with six tones of 8-30 Hz,
-kept under 0.15 x the sample rate for the truth's finite differences (8-15 Hz at OxIOD's 100 Hz), nearly all of
-it vertical, with a tilt that turned the phone at 0.1 rad/s, and scaled by the gait's on/off envelope, not the
-speed. Vibration of 0.5 m/s^2 at 20 Hz moves the phone by 30 micrometres, far under what the truth's
-finite-difference stencils resolve, so it is made as an acceleration and an angular rate and integrated in the
-frequency domain into the velocity, position and orientation it adds (no stencil involved, any frequency under
-Nyquist), so that the truth stays one motion: its acceleration the derivative of its velocity and path.
+the only cue to how fast it rolls. On OxIOD's seven trolley walks (benchmarks/trolley_vibration.py: 3-49 Hz, RMS
+over the walking stretches per m/s of their median speed) the phone's vibration is broadband, 0.74-1.00 m/s^2
+per m/s (0.37-0.47 fore and aft, 0.26-0.45 sideways, 0.58-0.76 vertically), turns the phone by 0.064-0.119 rad/s
+per m/s (mostly about the axis to the left), and in 1 s windows follows the speed (correlation 0.88-0.93, no
+offset). Versions 1-5 shook the trolley's pose with six tones of 8-30 Hz, kept under 0.15 x the sample rate for
+the truth's finite differences (8-15 Hz at OxIOD's 100 Hz), nearly all of it vertical, and scaled by the gait's
+on/off envelope. Vibration of 0.5 m/s^2 at 20 Hz moves the phone by 30 micrometres, which the truth's stencils do
+not resolve at 100 Hz, so it is built as a displacement whose velocity and acceleration are written out
+exactly (:func:`add_trolley_vibration`), in the frequency domain, any frequency under Nyquist: the truth stays
+one motion, its acceleration the derivative of its velocity and path.
 
 The model: stationary Gaussian noise with the amplitude spectral density :data:`ASD` (the mean of OxIOD's five
 trolley training walks, trolley/data1/7 and trolley/data2/1-4, measured with their Vicon speed divided out), in
 the trolley's frame (fore-aft, left, up), times the trolley's speed at each instant, times one gain per walk drawn
-in :data:`GAIN_RANGE` (the second recording session's trolley reads 0.9 of the template, the first 1.25). Nothing
-is known above 50 Hz (OxIOD samples at 100 Hz), so the spectrum stops there at any rate.
+in :data:`GAIN_RANGE` (the second recording session's six walks read 0.90-0.99 of the template, the first's one
+walk 1.21). Nothing is known above 50 Hz (OxIOD samples at 100 Hz), so the spectrum stops there at any rate.
 """
 
 from __future__ import annotations
@@ -48,7 +47,7 @@ ASD = np.array([
 ])
 #: Where the spectrum is (below: the pusher's step jolts, placements.TROLLEY_JOLT; above: not measured).
 BAND_EDGES_HZ = (3.0, 49.0)
-#: One gain per walk on :data:`ASD` (OxIOD's two trolley sessions read 0.9 and 1.25 of it).
+#: One gain per walk on :data:`ASD` (OxIOD's two trolley sessions read 0.90-0.99 and 1.21 of it).
 GAIN_RANGE = (0.85, 1.3)
 
 
