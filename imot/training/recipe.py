@@ -23,10 +23,10 @@ adds the pre-training. Each step is reused when a rerun finds it finished (an in
    OxIOD's trolley walk trolley/data2/1 reads 1.74 steps/s against its held walk's 1.43), listed in ``mix.txt``;
    ``pace.json`` records what was measured and matched, and the settings, which a rerun must ask for again.
    ``held_placements`` puts the same walkers' phone elsewhere in turn, for a placement without recordings of its
-   own; measured with OxIOD's two placements (one left out of the real walks, 3 seeds, ATE with four turns over
-   standing still): held walkers for a held phone left out 0.77 against 0.92 (every seed lower); trolley walkers
-   (version 6) for a trolley left out 1.13-1.22 against 1.01 (its speed learned, not its direction), so the
-   default is the held phone alone.
+   own; measured with OxIOD's two placements (one left out of the real walks, ATE with four turns over standing
+   still): held walkers for a held phone left out 0.76 against 0.94 (5 seeds, every one lower); trolley walkers
+   (version 6, 3 seeds) for a trolley left out 1.13-1.22 against 1.01 (its speed learned, not its direction), so
+   the default is the held phone alone.
 1. ``OUT/sim`` (``pretrain``): ``sim_subjects`` simulated people walking ``sim_minutes`` each with every
    placement the simulator knows, at the recordings' rate (their device models differ in noise, bias and scale).
 2. ``OUT/pretrain`` (``pretrain``): iMoT configuration i (:data:`IMOT_I`, the best iMoT of the decoder study)
