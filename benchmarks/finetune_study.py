@@ -63,7 +63,7 @@ def run_arm(arm: str, seed: int, args: argparse.Namespace, lists: dict[str, Path
         run_recipe(RecipeConfig(data=data, out=folder / "recipe", finetune_budget_min=args.budget,
                                 held_walkers=args.held_walkers, held_minutes=args.held_minutes,
                                 mix_share=args.mix_share, pace_list=str(lists["pace"]),
-                                held_placements=tuple(args.held_placements), seed=seed, device="cpu",
+                                held_placements=args.held_placements, seed=seed, device="cpu",
                                 threads=args.threads, progress=False, overrides=[f"train.epochs={args.epochs}"]))
     elif not (run / "summary.json").exists():
         over = IMOT_I + IMOT_I_TRAIN + SENSOR_AUGMENT + [

@@ -206,6 +206,9 @@ def test_recipe_held_walkers_carry_the_phone_in_the_placements_asked_in_turn(tmp
     assert cli_main([*argv, "--out", str(out)]) == 0  # the last --out wins
     placed = sorted(json.loads(f.read_text())["placement"] for f in (out / "held").glob("*/info.json"))
     assert placed == ["pocket", "trolley"]  # the command line's placements reach the held walks
+    for bad in (("handheld", "pokcet"), ("trolley", "trolley"), ()):  # the API refuses them as the CLI does
+        with pytest.raises(ValueError, match="held placements"):
+            RecipeConfig(data=data, out=cfg.out, held_placements=bad)
     assert cli_main(_argv(tmp_path, "--held-placements", "handheld", "pokcet")) == 2
     assert "pokcet" in capsys.readouterr().err
     assert cli_main(_argv(tmp_path, "--held-walkers", "0", "--held-placements", "trolley")) == 2

@@ -66,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
     from imot.config import DataConfig
     from imot.errors import UsageError
     from imot.fileio import check_output_dir
-    from imot.training.recipe import RecipeConfig, run_recipe
+    from imot.training.recipe import RecipeConfig, check_held_placements, run_recipe
 
     bad = [o for o in args.overrides if not o.split("=", 1)[0].strip().startswith(("train.", "data."))]
     if bad:
@@ -75,14 +75,12 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--mix-share must lie strictly between 0 and 1, got {args.mix_share:g}")
     if args.held_walkers == 0 and args.pace_list:
         raise UsageError("--pace-list sets the pace of the simulated held walks, which --held-walkers 0 leaves out")
-    placements = tuple(args.held_placements or ("handheld",))
     if args.held_walkers == 0 and args.held_placements:
         raise UsageError("--held-placements places the simulated held walkers, which --held-walkers 0 leaves out")
-    from imot.data.simulator.config import PLACEMENTS
-
-    bad = [p for p in placements if p not in PLACEMENTS] or [p for p in placements if placements.count(p) > 1]
-    if bad:
-        raise UsageError(f"--held-placements {bad[0]!r}: give each of {', '.join(PLACEMENTS)} at most once")
+    try:
+        placements = check_held_placements(args.held_placements or ("handheld",))
+    except ValueError as e:
+        raise UsageError(f"--held-placements: {e}") from None
     out = check_output_dir(args.out, [args.root, args.train_list, args.val_list, args.pace_list], "--out")
     data = DataConfig(format=args.dataset, root=str(args.root), train_list=str(args.train_list),
                       val_list=str(args.val_list or ""), cache_dir=args.cache_dir)

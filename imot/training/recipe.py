@@ -92,6 +92,21 @@ class RecipeConfig:
     progress: bool = True
     overrides: list[str] = field(default_factory=list)  # extra train.* / data.* for both trainings
 
+    def __post_init__(self) -> None:
+        self.held_placements = check_held_placements(self.held_placements)
+
+
+def check_held_placements(placements: tuple[str, ...] | list[str]) -> tuple[str, ...]:
+    """The placements as a tuple; ``ValueError`` names an unknown or repeated one."""
+    from imot.data.simulator.config import PLACEMENTS
+
+    placements = tuple(placements)
+    bad = [p for p in placements if p not in PLACEMENTS] or [p for p in placements if placements.count(p) > 1]
+    if bad or not placements:
+        raise ValueError(f"held placements {list(placements)}: give one or more of {', '.join(PLACEMENTS)}, "
+                         "each at most once")
+    return placements
+
 
 def _budget(cfg: RecipeConfig, minutes: float) -> list[str]:
     clock = "cpu" if cfg.device in ("cpu", "auto") else "wall"
@@ -166,7 +181,7 @@ def simulate_held(cfg: RecipeConfig, rate_hz: float) -> Path:
                         f"{SimConfig.MIN_RATE_HZ:g} Hz for the held walks (--held-walkers 0 trains without them)")
     walks = sequence_paces(load_split(cfg.data, cfg.pace_list or cfg.data.train_list))
     sc = SimConfig(subjects=cfg.held_walkers, minutes_per_subject=cfg.held_minutes, recordings_per_subject=1,
-                   rate_hz=rate_hz, seed=cfg.seed, placements=tuple(cfg.held_placements), placement_change_prob=0.0,
+                   rate_hz=rate_hz, seed=cfg.seed, placements=cfg.held_placements, placement_change_prob=0.0,
                    placement_plan="balanced" if len(cfg.held_placements) > 1 else "random")  # one: the draws as before
     try:
         match = match_pace(pooled_pace([p for _, p in walks]), sc)

@@ -44,6 +44,11 @@ def travel(pos: np.ndarray, rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
     return vel / np.maximum(speed[:, None], 1e-9), speed
 
 
+def left_of(ahead: np.ndarray) -> np.ndarray:
+    """(N, 2) unit horizontal directions -> the directions 90 degrees to their left (z up)."""
+    return np.stack([-ahead[:, 1], ahead[:, 0]], axis=1)
+
+
 def _band(f0: float, rate_hz: float) -> np.ndarray:
     return butter(2, [f0 - STEP_BAND_HALF_HZ, f0 + STEP_BAND_HALF_HZ], "band", fs=rate_hz, output="sos")
 
@@ -101,7 +106,7 @@ def step_band(acc: np.ndarray, pos: np.ndarray, rate_hz: float, gyro: np.ndarray
         gyro = np.asarray(gyro, dtype=np.float64)
         if gyro.shape != acc.shape:
             raise ValueError(f"gyro must be (N, 3) like acc, got {gyro.shape}")
-        left = np.stack([-ahead[:, 1], ahead[:, 0]], axis=1)
+        left = left_of(ahead)
         pitch_rate = (sosfiltfilt(bp, gyro[:, :2], axis=0) * left).sum(axis=1)
         pitch_lead = _lead_deg(hilbert(pitch_rate)[moving], h_up)
     return StepBand(step_hz=f0, fore_aft_rms=float(np.sqrt(np.mean(fore_aft**2))),
@@ -113,7 +118,7 @@ def step_cycle(acc: np.ndarray, pos: np.ndarray, rate_hz: float, bins: int = 36)
     """(bins, 3) mean fore-aft, lateral (left) and vertical acceleration (0.5-12 Hz) over the step phase, whose
     0 is the vertical step-band acceleration's peak, where the walker moves; ``acc`` as for :func:`step_band`."""
     acc, pos, ahead, _, moving, f0 = walk(acc, pos, rate_hz)
-    left = np.stack([-ahead[:, 1], ahead[:, 0]], axis=1)
+    left = left_of(ahead)
     phase = np.angle(hilbert(sosfiltfilt(_band(f0, rate_hz), acc[:, 2])))
     a = sosfiltfilt(butter(2, [0.5, 12.0], "band", fs=rate_hz, output="sos"), acc, axis=0)
     comp = np.stack([(a[:, :2] * ahead).sum(axis=1), (a[:, :2] * left).sum(axis=1), a[:, 2]], axis=1)
@@ -145,7 +150,7 @@ def vibration(acc: np.ndarray, gyro: np.ndarray, pos: np.ndarray, rate_hz: float
     hi = min(49.0, 0.45 * rate_hz)
     sos = butter(4, [3.0, hi], "band", fs=rate_hz, output="sos")
     a, g = sosfiltfilt(sos, w.acc, axis=0), sosfiltfilt(sos, gyro, axis=0)
-    left = np.stack([-w.ahead[:, 1], w.ahead[:, 0]], axis=1)
+    left = left_of(w.ahead)
     comp = np.stack([(a[:, :2] * w.ahead).sum(axis=1), (a[:, :2] * left).sum(axis=1), a[:, 2]], axis=1)
     v = float(np.median(w.speed[w.moving]))
     per = np.sqrt(np.mean(comp[w.moving] ** 2, axis=0)) / v

@@ -72,8 +72,9 @@ class Recording:
                         pos=self.truth["pos"].copy(), ori_gt=q_gt.copy(), metadata=meta, source=f"<sim:{self.name}>")
 
 
-def _rng(seed: int, subject: int, recording: int) -> np.random.Generator:
-    return np.random.default_rng([seed, 104729, subject, recording])
+def _rng(seed: int, subject: int, recording: int, *stream: int) -> np.random.Generator:
+    """A recording's random draws; a further ``stream`` number gives draws of their own (the trolley's vibration)."""
+    return np.random.default_rng([seed, 104729, subject, recording, *stream])
 
 
 def sequence_name(subject: int, recording: int) -> str:
@@ -211,7 +212,7 @@ def simulate_recording(config: SimConfig | None = None, subject: int = 0, record
     rel_t = np.arange(n) / cfg.rate_hz
     truth = _truth(_pose_of(walker, subj, pl_a, pl_b, t_switch), walker, plan, rel_t, exact_derivatives)
     if first == "trolley" and cfg.step_dynamics in MEASURED_VIBRATION:  # its own draws: the others stay as they were
-        add_trolley_vibration(truth, cfg.rate_hz, np.random.default_rng([seed, 104729, subject, recording, 6]))
+        add_trolley_vibration(truth, cfg.rate_hz, _rng(seed, subject, recording, 6))
     t0 = float(np.round(rng.uniform(20.0, 300.0), 3))  # seconds since boot, as phones stamp them
     t = t0 + rel_t
     dev = sample_device(rng, cfg.noise)

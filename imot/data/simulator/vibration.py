@@ -25,6 +25,7 @@ import numpy as np
 
 from imot import rotations
 from imot.data.sequence import GRAVITY
+from imot.data.simulator.realism import left_of
 
 #: Band centres [Hz] of :data:`ASD`: 2 Hz bands from 3 to 49 Hz.
 BAND_HZ = np.arange(4.0, 49.0, 2.0)
@@ -79,7 +80,7 @@ def add_trolley_vibration(truth: dict[str, np.ndarray], rate_hz: float, rng: np.
     dt = 1.0 / rate_hz
     speed = np.linalg.norm(truth["vel"][:, :2], axis=1)
     ahead = truth["vel"][:, :2] / np.maximum(speed[:, None], 1e-9)
-    left = np.stack([-ahead[:, 1], ahead[:, 0]], axis=1)
+    left = left_of(ahead)
     s, s1 = gain * speed, gain * np.gradient(speed, dt)
     s2 = np.gradient(s1, dt)
     noise = vibration_noise(n, rate_hz, rng)  # n'' for the acceleration, n' for the angular rate
