@@ -559,6 +559,11 @@ def test_the_trolley_vibrates_as_oxiods_in_proportion_to_its_speed():
         assert 0.04 < v.gyro_per_mps < 0.15 and v.correlation > 0.85, v
         old = _sim_vibration(k, "v5")
         assert old.per_mps[0] < 0.2 and old.per_mps[1] < 0.1, old
+    from imot.data.simulator.realism import vibration
+
+    acc, pos = np.zeros((2000, 3)), np.outer(np.arange(2000) / 100.0, [0.8, 0.0, 0.0])
+    with pytest.raises(ValueError, match="gyro must be"):
+        vibration(acc, np.zeros((2000, 2)), pos, 100.0)
     # the other placements are as before, the trolley's path too but for either version's vibration (under 1 mm)
     for placement in ("trolley", "pocket"):
         new, old = (simulate_recording(SimConfig(rate_hz=100.0, environments=("room",), step_dynamics=d), subject=1,

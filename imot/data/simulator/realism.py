@@ -147,6 +147,8 @@ def vibration(acc: np.ndarray, gyro: np.ndarray, pos: np.ndarray, rate_hz: float
     over the walking stretches over their median speed (the vibration of a trolley grows with its speed)."""
     w = walk(acc, pos, rate_hz)
     gyro = np.asarray(gyro, dtype=np.float64)
+    if gyro.shape != w.acc.shape or not np.isfinite(gyro).all():
+        raise ValueError(f"gyro must be a finite (N, 3) like acc, got {gyro.shape}")
     hi = min(49.0, 0.45 * rate_hz)
     sos = butter(4, [3.0, hi], "band", fs=rate_hz, output="sos")
     a, g = sosfiltfilt(sos, w.acc, axis=0), sosfiltfilt(sos, gyro, axis=0)
