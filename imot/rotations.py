@@ -7,12 +7,18 @@ only (:func:`to_scipy`, :func:`from_scipy`), so no other module ever reorders qu
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-from scipy.spatial.transform import Rotation
+
+if TYPE_CHECKING:  # imported where used: SciPy's import takes a second the command line's parser need not wait
+    from scipy.spatial.transform import Rotation
 
 
 def to_scipy(q_wxyz: np.ndarray) -> Rotation:
     """(..., 4) quaternions (w, x, y, z) to a SciPy ``Rotation``."""
+    from scipy.spatial.transform import Rotation
+
     q = np.asarray(q_wxyz, dtype=np.float64)
     return Rotation.from_quat(q[..., [1, 2, 3, 0]].reshape(-1, 4))
 

@@ -80,3 +80,33 @@ def test_no_function_in_the_package_is_longer_than_80_lines():
     found = {str(p.relative_to(PACKAGE)): long_functions(p.read_text()) for p in sorted(PACKAGE.rglob("*.py"))}
     assert {k: v for k, v in found.items() if v} == {}
     assert long_functions("def f():\n" + "    x = 1\n" * 90) == [("f", 91)]  # the check itself sees a long one
+
+
+#: What a command line that only parses (``imot --help``, a bad argument) must not wait for.
+HEAVY = ("torch", "scipy", "matplotlib", "pandas", "h5py", "onnx")
+
+
+def test_the_command_lines_parser_imports_no_heavy_package():
+    """``imot --help`` and argparse's errors answer in well under a second (torch alone takes seconds)."""
+    import subprocess
+    import sys
+
+    code = ("import sys, imot.cli; imot.cli.build_parser(); "
+            f"print(sorted(m for m in {HEAVY!r} if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"
+    code = "import sys, imot.training; imot.training.fit; print('torch' in sys.modules)"  # the check itself sees one
+    assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          check=True).stdout.strip() == "True"
+
+
+@pytest.mark.parametrize("package", ["imot.training", "imot.data.simulator"])
+def test_lazy_packages_give_every_name_they_list(package):
+    import importlib
+
+    mod = importlib.import_module(package)
+    for name in mod.__all__:
+        assert getattr(mod, name) is getattr(importlib.import_module(mod._WHERE[name]), name)
+    assert set(mod.__all__) <= set(dir(mod))
+    with pytest.raises(AttributeError, match="no_such_name"):
+        mod.no_such_name  # noqa: B018

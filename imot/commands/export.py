@@ -16,13 +16,13 @@ from imot.errors import ImotError
 
 def opset(text: str) -> int:
     """An opset the exporter can write (checked against the installed onnx package)."""
-    from imot.deploy.onnx_export import MIN_OPSET, max_opset
+    from imot.deploy.opsets import MIN_OPSET, max_opset
 
     return _args.int_at_least(MIN_OPSET, max_opset())(text)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from imot.deploy.onnx_export import DEFAULT_OPSET
+    from imot.deploy.opsets import DEFAULT_OPSET
 
     p = sub.add_parser("export", help="export a trained network to ONNX (dynamic batch axis)", description=__doc__,
                        formatter_class=argparse.RawDescriptionHelpFormatter)

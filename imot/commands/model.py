@@ -11,12 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 
-import torch
-
 from imot.commands import _args
-from imot.config import apply_overrides
-from imot.models.common import count_parameters, cpu_latency_ms, flops_per_window
-from imot.models.registry import build_model, model_config, models
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -69,6 +64,8 @@ def _pack(args: argparse.Namespace) -> int:
 
 
 def _list(args: argparse.Namespace) -> int:
+    from imot.models.registry import models
+
     for name, spec in sorted(models().items()):
         print(f"{name:14s} {spec.description}")
         print(f"{'':14s} presets: {', '.join(spec.presets) or '-'}")
@@ -76,6 +73,12 @@ def _list(args: argparse.Namespace) -> int:
 
 
 def _info(args: argparse.Namespace) -> int:
+    import torch
+
+    from imot.config import apply_overrides
+    from imot.models.common import count_parameters, cpu_latency_ms, flops_per_window
+    from imot.models.registry import build_model, model_config
+
     preset = args.ablation if args.ablation is not None else args.preset
     with _args.as_usage_error():  # the settings' own checks, in the config and the model's constructor
         cfg = apply_overrides(model_config(args.model, preset), args.overrides)

@@ -12,13 +12,6 @@ from __future__ import annotations
 import argparse
 
 from imot.commands import _args
-from imot.data.errors import DataError
-from imot.evaluation.output import safe_name
-from imot.fileio import atomic_write_text, check_output_dir
-from imot.report.html import HtmlFigure, table_html, write_html_report
-from imot.report.overlays import write_overlays
-from imot.report.plots import cdf_plot, pde_box_plot
-from imot.report.tables import collect_evaluations, comparison_rows, groups_of, methods_of, to_csv, to_markdown
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -34,6 +27,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from imot.data.errors import DataError
+    from imot.evaluation.output import safe_name
+    from imot.fileio import atomic_write_text, check_output_dir
+    from imot.report.html import HtmlFigure, table_html, write_html_report
+    from imot.report.overlays import write_overlays
+    from imot.report.plots import cdf_plot, pde_box_plot
+    from imot.report.tables import collect_evaluations, comparison_rows, groups_of, methods_of, to_csv, to_markdown
+
     out = check_output_dir(args.out, args.dirs, "--out", writes=("comparison.md", "comparison.csv"))
     evals = collect_evaluations(args.dirs)
     out.mkdir(parents=True, exist_ok=True)

@@ -7,8 +7,7 @@ import time
 from pathlib import Path
 
 from imot.commands import _args
-from imot.data.simulator import PLACEMENTS, SimConfig, assign_splits, simulate_dataset
-from imot.data.simulator.config import STEP_DYNAMICS
+from imot.data.simulator.config import PLACEMENTS, STEP_DYNAMICS, SimConfig
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -59,6 +58,7 @@ def run(args: argparse.Namespace) -> int:
                         noise=not args.no_noise, seed=args.seed, pendulum_phases=args.pendulum_phases,
                         placement_plan=args.placement_plan, step_dynamics=args.step_dynamics,
                         walker_cadence_hz=tuple(args.walker_cadence), walker_step_ratio=tuple(args.walker_step_ratio))
+    from imot.data.simulator.dataset import assign_splits, simulate_dataset
     from imot.fileio import check_output_dir
 
     check_output_dir(args.out, option="--out")

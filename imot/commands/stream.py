@@ -32,10 +32,13 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from typing import TYPE_CHECKING
 
 from imot.commands import _args
-from imot.deploy.line_input import FIX_HEADER, LineParser, LineSource, StreamGap
 from imot.errors import ImotError, UsageError
+
+if TYPE_CHECKING:
+    from imot.deploy.line_input import LineParser, LineSource
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -81,6 +84,8 @@ def _load_model(args: argparse.Namespace) -> tuple[object, int, float, int]:
 
 def _open_input(args: argparse.Namespace) -> tuple[LineSource, str]:
     """The line source and the name the reports give it."""
+    from imot.deploy.line_input import LineSource
+
     if args.input == "-":
         return LineSource(sys.stdin, "-", False, 0.0), "<stdin>"
     if not os.path.isfile(args.input):
@@ -90,6 +95,7 @@ def _open_input(args: argparse.Namespace) -> tuple[LineSource, str]:
 
 def _consume(source: LineSource, parser: LineParser, name: str, rate: float) -> bool:
     """Feed every block of lines and the end of the input; False when ``--on-error stop`` stopped the stream."""
+    from imot.deploy.line_input import StreamGap
     from imot.deploy.streaming import ConventionError, RateError
 
     odo, noted = parser.odo, False
@@ -116,6 +122,7 @@ def run(args: argparse.Namespace) -> int:
     import torch
 
     from imot.data.readers.csv import MAG_COLUMNS
+    from imot.deploy.line_input import FIX_HEADER, LineParser
     from imot.deploy.streaming import HeadingCorrectingOdometer, RateMatchingOdometer, StreamingOdometer
 
     if args.follow and args.input == "-":

@@ -27,22 +27,13 @@ from typing import Any, NamedTuple
 import torch
 from torch import nn
 
+from imot.deploy.opsets import DEFAULT_OPSET, MIN_OPSET, max_opset
 from imot.features import FEATURE_CHANNELS
 from imot.fileio import atomic_write_bytes
 
 FORMAT_VERSION = "1"
 #: Optional outputs exported when the network returns them, in this order after "vel".
 OPTIONAL_OUTPUTS = ("log_sigma", "cov", "particles", "scores")
-DEFAULT_OPSET = 18
-#: The dynamo exporter builds opset 18 graphs and converts them upwards; it cannot go below 18.
-MIN_OPSET = 18
-
-
-def max_opset() -> int:
-    """The newest opset the installed ``onnx`` package knows (the version converter's upper limit)."""
-    import onnx
-
-    return int(onnx.defs.onnx_opset_version())
 
 
 class NamedOutputs(nn.Module):

@@ -1,18 +1,22 @@
-"""Training: typed config, the one engine for every network (DDP-aware, resumable), atomic checkpoints."""
+"""Training: typed config, the one engine for every network (DDP-aware, resumable), atomic checkpoints.
 
-from imot.training.checkpoint import CheckpointError, load_checkpoint, load_model_from_run
-from imot.training.config import RunConfig, TrainConfig, resolve_run_config
-from imot.training.engine import TrainedRun, fit, load_run_config, train
+The names below are imported when first used (:mod:`imot.lazy`): the command line's parser reads
+:mod:`imot.training.checks` without importing torch.
+"""
 
-__all__ = [
-    "CheckpointError",
-    "RunConfig",
-    "TrainConfig",
-    "TrainedRun",
-    "fit",
-    "load_checkpoint",
-    "load_model_from_run",
-    "load_run_config",
-    "resolve_run_config",
-    "train",
-]
+from imot.lazy import lazy_attributes
+
+_WHERE = {
+    "CheckpointError": "imot.training.checkpoint",
+    "load_checkpoint": "imot.training.checkpoint",
+    "load_model_from_run": "imot.training.checkpoint",
+    "RunConfig": "imot.training.config",
+    "TrainConfig": "imot.training.config",
+    "resolve_run_config": "imot.training.config",
+    "TrainedRun": "imot.training.engine",
+    "fit": "imot.training.engine",
+    "load_run_config": "imot.training.engine",
+    "train": "imot.training.engine",
+}
+__all__ = sorted(_WHERE)
+__getattr__, __dir__ = lazy_attributes(__name__, _WHERE)

@@ -3,24 +3,24 @@
 Pipeline: :mod:`planner` (path of straight walks, curves, turns, side steps, stops) -> :mod:`body` (trunk
 motion with step-synchronous gait terms) -> :mod:`placements` (where the phone is) -> :mod:`sensors` (true
 derivatives, then phone-grade sensor errors) -> :mod:`writer` (RoNIN folders) and :mod:`dataset` (split lists).
+The names below are imported when first used (:mod:`imot.lazy`), so that :mod:`.config` alone stays light.
 """
 
-from imot.data.simulator.config import PLACEMENTS, SimConfig, Subject, sample_subject
-from imot.data.simulator.dataset import assign_placements, assign_splits, simulate_dataset
-from imot.data.simulator.recording import Recording, sequence_name, simulate_recording, simulate_sequence
-from imot.data.simulator.writer import write_ronin
+from imot.lazy import lazy_attributes
 
-__all__ = [
-    "PLACEMENTS",
-    "Recording",
-    "SimConfig",
-    "Subject",
-    "assign_placements",
-    "assign_splits",
-    "sample_subject",
-    "sequence_name",
-    "simulate_dataset",
-    "simulate_recording",
-    "simulate_sequence",
-    "write_ronin",
-]
+_WHERE = {
+    "PLACEMENTS": "imot.data.simulator.config",
+    "SimConfig": "imot.data.simulator.config",
+    "Subject": "imot.data.simulator.config",
+    "sample_subject": "imot.data.simulator.config",
+    "assign_placements": "imot.data.simulator.dataset",
+    "assign_splits": "imot.data.simulator.dataset",
+    "simulate_dataset": "imot.data.simulator.dataset",
+    "Recording": "imot.data.simulator.recording",
+    "sequence_name": "imot.data.simulator.recording",
+    "simulate_recording": "imot.data.simulator.recording",
+    "simulate_sequence": "imot.data.simulator.recording",
+    "write_ronin": "imot.data.simulator.writer",
+}
+__all__ = sorted(_WHERE)
+__getattr__, __dir__ = lazy_attributes(__name__, _WHERE)
