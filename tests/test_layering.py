@@ -105,8 +105,10 @@ def test_lazy_packages_give_every_name_they_list(package):
     import importlib
 
     mod = importlib.import_module(package)
-    for name in mod.__all__:
-        assert getattr(mod, name) is getattr(importlib.import_module(mod._WHERE[name]), name)
+    for module, names in mod._MODULES.items():
+        for name in names:
+            assert getattr(mod, name) is getattr(importlib.import_module(module), name)
+    assert sorted(n for names in mod._MODULES.values() for n in names) == mod.__all__
     assert set(mod.__all__) <= set(dir(mod))
     with pytest.raises(AttributeError, match="no_such_name"):
         mod.no_such_name  # noqa: B018

@@ -6,17 +6,9 @@ The names below are imported when first used (:mod:`imot.lazy`): the command lin
 
 from imot.lazy import lazy_attributes
 
-_WHERE = {
-    "CheckpointError": "imot.training.checkpoint",
-    "load_checkpoint": "imot.training.checkpoint",
-    "load_model_from_run": "imot.training.checkpoint",
-    "RunConfig": "imot.training.config",
-    "TrainConfig": "imot.training.config",
-    "resolve_run_config": "imot.training.config",
-    "TrainedRun": "imot.training.engine",
-    "fit": "imot.training.engine",
-    "load_run_config": "imot.training.engine",
-    "train": "imot.training.engine",
+_MODULES = {
+    "imot.training.checkpoint": ("CheckpointError", "load_checkpoint", "load_model_from_run"),
+    "imot.training.config": ("RunConfig", "TrainConfig", "resolve_run_config"),
+    "imot.training.engine": ("TrainedRun", "fit", "load_run_config", "train"),
 }
-__all__ = sorted(_WHERE)
-__getattr__, __dir__ = lazy_attributes(__name__, _WHERE)
+__getattr__, __dir__, __all__ = lazy_attributes(__name__, _MODULES)

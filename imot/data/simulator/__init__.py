@@ -8,19 +8,10 @@ The names below are imported when first used (:mod:`imot.lazy`), so that :mod:`.
 
 from imot.lazy import lazy_attributes
 
-_WHERE = {
-    "PLACEMENTS": "imot.data.simulator.config",
-    "SimConfig": "imot.data.simulator.config",
-    "Subject": "imot.data.simulator.config",
-    "sample_subject": "imot.data.simulator.config",
-    "assign_placements": "imot.data.simulator.dataset",
-    "assign_splits": "imot.data.simulator.dataset",
-    "simulate_dataset": "imot.data.simulator.dataset",
-    "Recording": "imot.data.simulator.recording",
-    "sequence_name": "imot.data.simulator.recording",
-    "simulate_recording": "imot.data.simulator.recording",
-    "simulate_sequence": "imot.data.simulator.recording",
-    "write_ronin": "imot.data.simulator.writer",
+_MODULES = {
+    "imot.data.simulator.config": ("PLACEMENTS", "SimConfig", "Subject", "sample_subject"),
+    "imot.data.simulator.dataset": ("assign_placements", "assign_splits", "simulate_dataset"),
+    "imot.data.simulator.recording": ("Recording", "sequence_name", "simulate_recording", "simulate_sequence"),
+    "imot.data.simulator.writer": ("write_ronin",),
 }
-__all__ = sorted(_WHERE)
-__getattr__, __dir__ = lazy_attributes(__name__, _WHERE)
+__getattr__, __dir__, __all__ = lazy_attributes(__name__, _MODULES)
