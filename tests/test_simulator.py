@@ -572,3 +572,22 @@ def test_the_trolley_vibrates_as_oxiods_in_proportion_to_its_speed():
         np.testing.assert_allclose(new.truth["pos"], old.truth["pos"], rtol=0, atol=1e-3)
         same = np.array_equal(new.streams["acce"], old.streams["acce"])
         assert same == (placement == "pocket")
+
+
+def test_rotation_bands_split_the_angular_rate_by_band_and_axis():
+    """realism.rotation_bands on a walk north (+y) at 1 m/s whose phone rolls about the walking direction at
+    0.6 Hz (0.2 rad/s) and yaws at 2 Hz (0.1 rad/s): each RMS lands in its own band and axis (amplitude / sqrt 2)."""
+    from imot.data.simulator.realism import rotation_bands
+
+    t = np.arange(6000) / 100.0
+    pos = np.stack([np.zeros_like(t), t, np.zeros_like(t)], axis=1)
+    acc = np.stack([np.zeros_like(t), np.zeros_like(t), np.sin(2 * np.pi * 1.8 * t)], axis=1)
+    gyro = np.stack([np.zeros_like(t), 0.2 * np.sin(2 * np.pi * 0.6 * t), 0.1 * np.sin(2 * np.pi * 2.0 * t)], axis=1)
+    rms = rotation_bands(acc, gyro, pos, 100.0)
+    expected = np.zeros((3, 3))
+    expected[0, 0], expected[1, 2] = 0.2 / np.sqrt(2), 0.1 / np.sqrt(2)
+    np.testing.assert_allclose(rms, expected, atol=0.01)
+    with pytest.raises(ValueError, match="gyro must be"):
+        rotation_bands(acc, gyro[:, :2], pos, 100.0)
+    with pytest.raises(ValueError, match="band 3-60 Hz"):
+        rotation_bands(acc, gyro, pos, 100.0, bands=((3.0, 60.0),))

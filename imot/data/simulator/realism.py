@@ -163,3 +163,30 @@ def vibration(acc: np.ndarray, gyro: np.ndarray, pos: np.ndarray, rate_hz: float
     speed = w.speed[: n * k].reshape(n, k).mean(axis=1)
     return Vibration(per_mps=(float(per[0]), float(per[1]), float(per[2])), gyro_per_mps=g_per,
                      correlation=float(np.corrcoef(rms, speed)[0, 1]))
+
+
+#: Bands [Hz] of :func:`rotation_bands`: below the step rate (the stride's sway and yaw), the step rate and its
+#: first harmonic, and above the simulated gait (a hand's own rotation).
+ROTATION_BANDS = ((0.3, 1.2), (1.2, 3.0), (3.0, 8.0))
+
+
+def rotation_bands(acc: np.ndarray, gyro: np.ndarray, pos: np.ndarray, rate_hz: float,
+                   bands: tuple[tuple[float, float], ...] = ROTATION_BANDS) -> np.ndarray:
+    """(len(bands), 3) RMS angular rate [rad/s] over the walking stretches, about the direction of travel (roll),
+    the axis to its left (pitch) and the vertical (yaw), per band. Why: a network trained on simulated walks reads
+    its speed partly from the angular rate (zeroed, the shipped network reads real held walks at 0.31 of their
+    speed instead of 0.5), so the phone's rotation in the hand must be a real one's too. ``acc``, ``gyro``: (N, 3)
+    in the global frame, z up; ``pos``: (N, 3) [m]."""
+    w = walk(acc, pos, rate_hz)
+    gyro = np.asarray(gyro, dtype=np.float64)
+    if gyro.shape != w.acc.shape or not np.isfinite(gyro).all():
+        raise ValueError(f"gyro must be a finite (N, 3) like acc, got {gyro.shape}")
+    left = left_of(w.ahead)
+    out = np.zeros((len(bands), 3))
+    for i, (lo, hi) in enumerate(bands):
+        if not 0 < lo < hi < 0.5 * rate_hz:
+            raise ValueError(f"band {lo:g}-{hi:g} Hz must lie in (0, {0.5 * rate_hz:g}) Hz, low below high")
+        g = sosfiltfilt(butter(2, [lo, hi], "band", fs=rate_hz, output="sos"), gyro, axis=0)
+        about = np.stack([(g[:, :2] * w.ahead).sum(axis=1), (g[:, :2] * left).sum(axis=1), g[:, 2]], axis=1)
+        out[i] = np.sqrt(np.mean(about[w.moving] ** 2, axis=0))
+    return out

@@ -1,0 +1,63 @@
+"""The held phone's rotation, real against simulated: the angular rate about the walking direction (roll), the
+axis to its left (pitch) and the vertical (yaw), in three bands (imot.data.simulator.realism.rotation_bands).
+
+Real: OxIOD's four handheld walks in ../shared/data/oxiod (the angular rate turned to the world with Vicon's
+orientation). Simulated: handheld walks at OxIOD's 100 Hz on the simulator's default (version 6), at the
+default walkers' pace and at OxIOD's (cadence 1.45-1.60 steps/s, steps 0.41-0.44 of the height).
+
+Usage: .venv/bin/python benchmarks/hand_rotation.py [--data ../shared/data/oxiod] [--walkers 4] [--minutes 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from imot import rotations
+from imot.data import read_sequence
+from imot.data.simulator import SimConfig, simulate_recording
+from imot.data.simulator.realism import ROTATION_BANDS, rotation_bands
+
+RATE = 100.0
+PACES = {"default pace": {}, "OxIOD's pace": {"walker_cadence_hz": (1.45, 1.60), "walker_step_ratio": (0.41, 0.44)}}
+
+
+def row(name: str, rms: np.ndarray) -> str:
+    return f"| {name} | " + " | ".join("/".join(f"{v:.3f}" for v in band) for band in rms) + " |"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--data", default="../shared/data/oxiod")
+    ap.add_argument("--walkers", type=int, default=4, help="simulated held walks per pace")
+    ap.add_argument("--minutes", type=float, default=2.0, help="minutes each")
+    args = ap.parse_args()
+    heads = " | ".join(f"{lo:g}-{hi:g} Hz roll/pitch/yaw [rad/s]" for lo, hi in ROTATION_BANDS)
+    print(f"| walk | {heads} |")
+    print("|---" * (len(ROTATION_BANDS) + 1) + "|")
+    real = sorted(Path(args.data).glob("handheld/*/syn/imu*.csv"))
+    if not real:
+        print(f"(no OxIOD handheld walks under {args.data})")
+    for path in real:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # OxIOD's constant time column: the reader says so and uses 100 Hz
+            seq = read_sequence(path, format="oxiod")
+        print(row(f"OxIOD {path.parts[-3]}/{path.stem.removeprefix('imu')}",
+                  rotation_bands(rotations.rotate(seq.ori_gt, seq.acc), rotations.rotate(seq.ori_gt, seq.gyro),
+                                 seq.pos, seq.rate_hz)))
+    for label, pace in PACES.items():
+        cfg = SimConfig(subjects=args.walkers, minutes_per_subject=args.minutes, recordings_per_subject=1,
+                        rate_hz=RATE, placements=("handheld",), **pace)
+        for s in range(args.walkers):
+            rec = simulate_recording(cfg, subject=s, recording=1, placement="handheld", change_to="handheld")
+            q = rec.truth["ori"]
+            print(row(f"simulated, {label}, walker {s}",
+                      rotation_bands(rotations.rotate(q, rec.streams["acce"]), rotations.rotate(q, rec.streams["gyro"]),
+                                     rec.truth["pos"], RATE)))
+
+
+if __name__ == "__main__":
+    main()
