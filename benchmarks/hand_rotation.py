@@ -2,8 +2,9 @@
 axis to its left (pitch) and the vertical (yaw), in three bands (imot.data.simulator.realism.rotation_bands).
 
 Real: OxIOD's four handheld walks in ../shared/data/oxiod (the angular rate turned to the world with Vicon's
-orientation). Simulated: handheld walks at OxIOD's 100 Hz on the simulator's default (version 6), at the
-default walkers' pace and at OxIOD's (cadence 1.45-1.60 steps/s, steps 0.41-0.44 of the height).
+orientation). Simulated: handheld walks at OxIOD's 100 Hz on the simulator's default (version 7, whose held phone
+turns in the hand as OxIOD's: imot.data.simulator.hand), at the default walkers' pace and at OxIOD's (cadence
+1.45-1.60 steps/s, steps 0.41-0.44 of the height), and on version 6 (``--step-dynamics v6``) at OxIOD's pace.
 
 Usage: .venv/bin/python benchmarks/hand_rotation.py [--data ../shared/data/oxiod] [--walkers 4] [--minutes 2]
 """
@@ -22,7 +23,9 @@ from imot.data.simulator import SimConfig, simulate_recording
 from imot.data.simulator.realism import ROTATION_BANDS, rotation_bands
 
 RATE = 100.0
-PACES = {"default pace": {}, "OxIOD's pace": {"walker_cadence_hz": (1.45, 1.60), "walker_step_ratio": (0.41, 0.44)}}
+OXIOD_PACE = {"walker_cadence_hz": (1.45, 1.60), "walker_step_ratio": (0.41, 0.44)}
+ARMS = {"version 7, default pace": {}, "version 7, OxIOD's pace": OXIOD_PACE,
+        "version 6, OxIOD's pace": {**OXIOD_PACE, "step_dynamics": "v6"}}
 
 
 def row(name: str, rms: np.ndarray) -> str:
@@ -48,9 +51,9 @@ def main() -> None:
         print(row(f"OxIOD {path.parts[-3]}/{path.stem.removeprefix('imu')}",
                   rotation_bands(rotations.rotate(seq.ori_gt, seq.acc), rotations.rotate(seq.ori_gt, seq.gyro),
                                  seq.pos, seq.rate_hz)))
-    for label, pace in PACES.items():
+    for label, arm in ARMS.items():
         cfg = SimConfig(subjects=args.walkers, minutes_per_subject=args.minutes, recordings_per_subject=1,
-                        rate_hz=RATE, placements=("handheld",), **pace)
+                        rate_hz=RATE, placements=("handheld",), **arm)
         for s in range(args.walkers):
             rec = simulate_recording(cfg, subject=s, recording=1, placement="handheld", change_to="handheld")
             q = rec.truth["ori"]

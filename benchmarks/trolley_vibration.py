@@ -2,8 +2,9 @@
 how closely it follows the speed (imot.data.simulator.realism.vibration; 1 s windows, 3-49 Hz).
 
 Real: OxIOD's trolley walks in ../shared/data/oxiod (the acceleration and angular rate turned to the world with
-Vicon's orientation, imot's OxIOD reader). Simulated: trolley walks at OxIOD's 100 Hz, the simulator's version 6
-(the default, imot.data.simulator.vibration) and version 5 (``--step-dynamics v5``) side by side.
+Vicon's orientation, imot's OxIOD reader). Simulated: trolley walks at OxIOD's 100 Hz, the simulator's
+versions 6 and 7 (7 the default; their trolleys are the same: imot.data.simulator.vibration) and version 5
+(``--step-dynamics v5``) side by side.
 
 Usage: .venv/bin/python benchmarks/trolley_vibration.py [--data ../shared/data/oxiod] [--walkers 6] [--minutes 3]
 """
@@ -47,7 +48,7 @@ def main() -> None:
         name = f"OxIOD {path.parts[-3]}/{path.stem.removeprefix('imu')}"
         print(row(name, vibration(rotations.rotate(seq.ori_gt, seq.acc), rotations.rotate(seq.ori_gt, seq.gyro),
                                   seq.pos, seq.rate_hz)))
-    for dynamics, label in (("oxiod", "version 6"), ("v5", "version 5")):
+    for dynamics, label in (("oxiod", "versions 6 and 7"), ("v5", "version 5")):
         cfg = SimConfig(subjects=args.walkers, minutes_per_subject=args.minutes, recordings_per_subject=1,
                         rate_hz=RATE, placements=("trolley",), step_dynamics=dynamics)
         for s in range(args.walkers):

@@ -201,6 +201,11 @@ def test_recipe_held_walkers_carry_the_phone_in_the_placements_asked_in_turn(tmp
     (held / "pace.json").write_text(json.dumps(pace))
     assert simulate_held(RecipeConfig(data=data, out=cfg.out, held_walkers=4, held_minutes=0.5, progress=False,
                                       held_placements=("handheld",)), RATE) == held
+    del pace["settings"]["simulator"]  # from before the simulator's version was recorded: another hand's walks
+    (held / "pace.json").write_text(json.dumps(pace))
+    with pytest.raises(DataError, match="6 or earlier"):
+        simulate_held(RecipeConfig(data=data, out=cfg.out, held_walkers=4, held_minutes=0.5, progress=False,
+                                   held_placements=("handheld",)), RATE)
     out = tmp_path / "cli"
     argv = _argv(tmp_path, "--held-walkers", "2", "--held-minutes", "0.5", "--held-placements", "trolley", "pocket")
     assert cli_main([*argv, "--out", str(out)]) == 0  # the last --out wins

@@ -222,11 +222,12 @@ def test_cli_writes_dataset(tmp_path, capsys):
     info = json.loads((tmp_path / "s000_1" / "info.json").read_text())
     assert info["placement"] == "trolley"
     sim = info["simulator"]
-    assert (sim["pendulum_phases"], sim["step_dynamics"], sim["version"]) == ("gait", "oxiod", 6)  # the default
+    assert (sim["pendulum_phases"], sim["step_dynamics"], sim["version"]) == ("gait", "oxiod", 7)  # the default
     for flags, want in ((["--pendulum-phases", "uniform", "--step-dynamics", "v3"], ("uniform", "v3", 1)),
                         (["--step-dynamics", "v3"], ("gait", "v3", 3)),
                         (["--step-dynamics", "v4"], ("gait", "v4", 4)),
                         (["--step-dynamics", "v5"], ("gait", "v5", 5)),
+                        (["--step-dynamics", "v6"], ("gait", "v6", 6)),
                         (["--pendulum-phases", "uniform"], ("uniform", "oxiod", None))):  # a mix without a number
         out = tmp_path / "_".join(want[:2])
         assert cli_main(["simulate", "--out", str(out), "--subjects", "1", "--minutes-per-subject", "0.1",
@@ -235,7 +236,7 @@ def test_cli_writes_dataset(tmp_path, capsys):
         assert (sim["pendulum_phases"], sim["step_dynamics"], sim["version"]) == want
     with pytest.raises(ValueError, match="pendulum_phases must be 'uniform' or 'gait'"):
         SimConfig(pendulum_phases="locked")
-    with pytest.raises(ValueError, match="step_dynamics must be one of 'oxiod', 'v5', 'v4', 'v3'"):
+    with pytest.raises(ValueError, match="step_dynamics must be one of 'oxiod', 'v6', 'v5', 'v4', 'v3'"):
         SimConfig(step_dynamics="real")
     assert cli_main(["simulate", "--out", str(tmp_path), "--rate", "10"]) == 2
     (tmp_path / "file").write_text("x")
@@ -591,3 +592,35 @@ def test_rotation_bands_split_the_angular_rate_by_band_and_axis():
         rotation_bands(acc, gyro[:, :2], pos, 100.0)
     with pytest.raises(ValueError, match="band 3-60 Hz"):
         rotation_bands(acc, gyro, pos, 100.0, bands=((3.0, 60.0),))
+
+
+def _held_rotation(k: int, step_dynamics: str, placement: str = "handheld", change_to: str = "handheld"):
+    from imot.data.simulator.realism import rotation_bands
+
+    cfg = SimConfig(rate_hz=100.0, step_dynamics=step_dynamics, environments=("room",))
+    rec = simulate_recording(cfg, subject=k, recording=1, duration_s=60.0, placement=placement, change_to=change_to)
+    q = rec.truth["ori"]
+    return rec, rotation_bands(rotations.rotate(q, rec.streams["acce"]), rotations.rotate(q, rec.streams["gyro"]),
+                               rec.truth["pos"], 100.0)
+
+
+def test_the_held_phone_turns_in_the_hand_as_oxiods():
+    """OxIOD's four held walks (benchmarks/hand_rotation.py): at 1.2-3 Hz the phone rolls by 0.075-0.125 rad/s and
+    yaws by 0.075-0.109, at 3-8 Hz it turns by 0.106-0.133, 0.144-0.157 and 0.056-0.077 rad/s about the walking
+    direction, its left and up; version 6's held phone rolls 0.012-0.030 and has under 0.01 at 3-8 Hz."""
+    for k in range(3):
+        _, new = _held_rotation(k, "oxiod")
+        _, old = _held_rotation(k, "v6")
+        assert 0.05 < new[1, 0] < 0.16 and 0.05 < new[1, 2] < 0.15, new
+        assert 0.07 < new[2, 0] < 0.16 and 0.09 < new[2, 1] < 0.19 and 0.035 < new[2, 2] < 0.09, new
+        assert old[1, 0] < 0.04 and old[2].max() < 0.015, old
+        np.testing.assert_allclose(new[0], old[0], rtol=0.1)  # below the spectrum: the trunk's own turning, as before
+    # where the phone leaves the hand the rotation goes with it, and the walk is otherwise the same
+    rec, _ = _held_rotation(1, "oxiod", "handheld", "pocket")
+    old, _ = _held_rotation(1, "v6", "handheld", "pocket")
+    np.testing.assert_allclose(rec.truth["pos"], old.truth["pos"], rtol=0, atol=1e-9)
+    pocket = np.array([p["placement"] == "pocket" for p in rec.placements])
+    end = rec.placements[int(np.argmax(pocket))]["start_s"] + 1.5
+    late = rec.t - rec.t[0] > end
+    np.testing.assert_allclose(rec.truth["gyro"][late], old.truth["gyro"][late], rtol=0, atol=1e-12)
+    assert np.abs(rec.truth["gyro"][~late] - old.truth["gyro"][~late]).max() > 0.05

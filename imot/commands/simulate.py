@@ -36,10 +36,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="swing / pocket / bag pendulum phases: locked to the gait (default) or drawn uniformly per "
                         "recording, as the simulator's version 1 did (docs/results/robustness/README.md)")
     p.add_argument("--step-dynamics", choices=STEP_DYNAMICS, default=d.step_dynamics,
-                   help="the step-rate motion and the trolley's vibration: measured on OxIOD's handheld and "
-                        "trolley walks (default, the simulator's version 6), version 5's (the trolley shaken by "
-                        "tones), version 4's (also the chest-strapped phone on the trunk's rigid lever) or "
-                        "versions 1-3's (with --pendulum-phases uniform: version 1; gait: version 3)")
+                   help="the step-rate motion, the trolley's vibration and the held phone's rotation in the hand: "
+                        "measured on OxIOD's handheld and trolley walks (default, the simulator's version 7), "
+                        "version 6's (no rotation in the hand), version 5's (also the trolley shaken by tones), "
+                        "version 4's (also the chest-strapped phone on the trunk's rigid lever) or versions 1-3's "
+                        "(with --pendulum-phases uniform: version 1; gait: version 3)")
     p.add_argument("--placement-plan", choices=("random", "balanced"), default=d.placement_plan,
                    help="each recording's placement drawn at random (default) or taken in turn within each split, "
                         "so every split with enough recordings holds every placement")

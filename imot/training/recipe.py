@@ -24,9 +24,11 @@ adds the pre-training. Each step is reused when a rerun finds it finished (an in
    ``pace.json`` records what was measured and matched, and the settings, which a rerun must ask for again.
    ``held_placements`` puts the same walkers' phone elsewhere in turn, for a placement without recordings of its
    own; measured with OxIOD's two placements (one left out of the real walks, ATE with four turns over standing
-   still): held walkers for a held phone left out 0.76 against 0.94 (5 seeds, every one lower); trolley walkers
+   still): held walkers for a held phone left out 0.59 against 0.94 (5 seeds, every one lower; 0.76 with the
+   simulator's version 6, whose held phone did not turn in the hand as a real one does); trolley walkers
    (version 6, 3 seeds) for a trolley left out 1.13-1.22 against 1.01 (its speed learned, not its direction), so
-   the default is the held phone alone.
+   the default is the held phone alone. ``pace.json`` records the simulator's version too: a folder of another
+   version's walks is refused, not reused.
 1. ``OUT/sim`` (``pretrain``): ``sim_subjects`` simulated people walking ``sim_minutes`` each with every
    placement the simulator knows, at the recordings' rate (their device models differ in noise, bias and scale).
 2. ``OUT/pretrain`` (``pretrain``): iMoT configuration i (:data:`IMOT_I`, the best iMoT of the decoder study)
@@ -163,15 +165,18 @@ def simulate_held(cfg: RecipeConfig, rate_hz: float) -> Path:
     other ``cfg.held_placements`` the same walkers (matched as held phones) carry the phone in each in turn."""
     from imot.data.simulator import SimConfig, simulate_dataset
     from imot.data.simulator.pace import match_pace, pooled_pace
+    from imot.data.simulator.recording import SIMULATOR_VERSION
     from imot.fileio import atomic_write_text
     from imot.training.data import load_paths, load_split
 
     held = cfg.out / "held"
     asked = {"walkers": cfg.held_walkers, "minutes": cfg.held_minutes, "seed": cfg.seed, "rate_hz": rate_hz,
-             "pace_list": str(cfg.pace_list or cfg.data.train_list), "placements": list(cfg.held_placements)}
+             "pace_list": str(cfg.pace_list or cfg.data.train_list), "placements": list(cfg.held_placements),
+             "simulator": SIMULATOR_VERSION[("gait", SimConfig().step_dynamics)]}
     if (held / "mix.txt").exists():
         made = json.loads((held / "pace.json").read_text()).get("settings", {})
         made.setdefault("placements", ["handheld"])  # a folder from before the placements were a setting
+        made.setdefault("simulator", "6 or earlier")  # from before its version was: the held phone turned less
         if made != asked:
             raise DataError(held, f"made with {made}, this run asks for {asked}: give another --out or remove "
                             "the folder")

@@ -86,7 +86,7 @@ def gait_phases(rng: np.random.Generator) -> np.ndarray:
 #: carrying the phone along the trunk's centre (placements.Placement.carried) the surge must be about 0.85 of the
 #: bounce for that: 11-22 mm (for a walker of 1.75 m) against the bounce's 12-22 mm, where versions 1-3 drew
 #: 6-12 mm (0.7-0.9 of the vertical, tests/test_simulator.py::test_the_step_band_matches_oxiods_phones).
-SURGE_SCALE = {"oxiod": 1.8, "v5": 1.8, "v4": 1.8, "v3": 1.0}
+SURGE_SCALE = {"oxiod": 1.8, "v6": 1.8, "v5": 1.8, "v4": 1.8, "v3": 1.0}
 
 
 class Walker:

@@ -16,10 +16,11 @@ import numpy as np
 #: Placements the simulator knows. "pocket" is a front trouser pocket (RIDI's "leg"), "swing" a phone held in a
 #: swinging hand, "body" a phone strapped to the chest.
 PLACEMENTS = ("handheld", "swing", "pocket", "bag", "body", "trolley")
-#: ``SimConfig.step_dynamics`` values: the step motion and the trolley's vibration measured on OxIOD (version 6),
-#: version 5's (the same with the trolley shaken by tones of 8-30 Hz), version 4's (version 5's with the
-#: chest-strapped phone still on the trunk's rigid lever) or versions 1-3's.
-STEP_DYNAMICS = ("oxiod", "v5", "v4", "v3")
+#: ``SimConfig.step_dynamics`` values: the step motion, the trolley's vibration and the held phone's rotation in the
+#: hand measured on OxIOD (version 7), version 6's (the same without the hand's rotation), version 5's (version 6's
+#: with the trolley shaken by tones of 8-30 Hz), version 4's (version 5's with the chest-strapped phone still on the
+#: trunk's rigid lever) or versions 1-3's.
+STEP_DYNAMICS = ("oxiod", "v6", "v5", "v4", "v3")
 
 
 def check_step_dynamics(value: str) -> str:
@@ -68,9 +69,11 @@ class SimConfig:
     #: (dataset.assign_placements), so a split with at least as many recordings as placements holds every one,
     #: and an unseen-subject test does not also test a placement no training walk had.
     placement_plan: Literal["random", "balanced"] = "random"
-    #: "oxiod" (the default, the simulator's version 6): version 5 with the trolley's wheel vibration measured on
-    #: OxIOD's trolley walks (broadband, on all three axes, in proportion to its speed: :mod:`.vibration`).
-    #: "v5": version 5, the default before: the step-rate motion measured on OxIOD's handheld and trolley training
+    #: "oxiod" (the default, the simulator's version 7): version 6 with the held phone's own rotation in the hand
+    #: measured on OxIOD's held walks (a roll and yaw at the step rate and a 1.5-20 Hz turning that the trunk does not
+    #: give it, while the walker walks: :mod:`.hand`). "v6": version 6, version 5 with the trolley's wheel
+    #: vibration measured on OxIOD's trolley walks (broadband, on all three axes, in proportion to its speed:
+    #: :mod:`.vibration`). "v5": version 5: the step-rate motion measured on OxIOD's handheld and trolley training
     #: walks (benchmarks/sim_vs_real.py, "step band"): a held phone, a chest-strapped one and the
     #: shoulder's swinging hand and bag are carried along the trunk's centre and heading (the trunk's pitch turns
     #: them without swinging them on a lever, placements.CARRIED) and the trunk's surge is 1.8 times versions 1-3's,
@@ -81,8 +84,8 @@ class SimConfig:
     #: cue to their direction). "v3": versions 1-3's step motion, under which the trunk's pitch cancelled the surge
     #: at the hand (0.1-0.3 of the vertical, the lead anywhere) and the trolley bounced vertically five times as
     #: much as OxIOD's. Versions 1-5 shook the trolley with tones of 8-30 Hz in its pose. Same random draws in all
-    #: four but the trolley's vibration, which version 6 draws apart.
-    step_dynamics: Literal["oxiod", "v5", "v4", "v3"] = "oxiod"
+    #: five but the trolley's vibration and the hand's rotation, which versions 6 and 7 draw apart.
+    step_dynamics: Literal["oxiod", "v6", "v5", "v4", "v3"] = "oxiod"
     #: The walkers' pace: each one's cadence at its preferred speed [steps/s] drawn uniformly from
     #: ``walker_cadence_hz``, its step length as a share of its height from ``walker_step_ratio`` (the defaults:
     #: what every committed result used). Narrowed, they simulate walkers at a user's own pace (a cadence and step

@@ -183,7 +183,8 @@ class Placement:
 #: their own pendulum motion sets: the arm rises at both ends of its swing (a step-rate vertical term of
 #: 0.62 m x A^2 / 4, 9-27 mm for the 14-24 degree swing, against the trunk's 12-22 mm bounce) and its step-rate
 #: harmonic moves the hand fore and aft by 22-54 mm (the trunk's surge 11-22), so neither shows the trunk's cue.
-CARRIED = {"oxiod": ("handheld", "body", "swing", "bag"), "v5": ("handheld", "body", "swing", "bag"),
+CARRIED = {"oxiod": ("handheld", "body", "swing", "bag"), "v6": ("handheld", "body", "swing", "bag"),
+           "v5": ("handheld", "body", "swing", "bag"),
            "v4": ("handheld",), "v3": ()}
 
 #: The trolley's step jolts by ``SimConfig.step_dynamics``: (share of version 3's fore-aft size, vertical share of
@@ -191,10 +192,12 @@ CARRIED = {"oxiod": ("handheld", "body", "swing", "bag"), "v5": ("handheld", "bo
 #: walks the phone's step-band acceleration is 0.042-0.068 m/s^2 RMS fore and aft and 0.009-0.011 vertically (the
 #: sensor's floor: the pusher pushes horizontally; the test walk 0.047 and 0.012); version 3's jolts gave 0.07-0.16
 #: and 0.03-0.08, these 0.06-0.07 and 0.003 (realism.step_band, benchmarks/sim_vs_real.py).
-TROLLEY_JOLT = {"oxiod": (0.45, 0.0), "v5": (0.45, 0.0), "v4": (0.45, 0.0), "v3": (1.0, 0.5)}
+TROLLEY_JOLT = {"oxiod": (0.45, 0.0), "v6": (0.45, 0.0), "v5": (0.45, 0.0), "v4": (0.45, 0.0), "v3": (1.0, 0.5)}
 #: The step dynamics whose trolley vibrates as OxIOD's (:mod:`imot.data.simulator.vibration`, version 6) instead of
 #: with versions 1-5's tones in its pose.
-MEASURED_VIBRATION = ("oxiod",)
+MEASURED_VIBRATION = ("oxiod", "v6")
+#: The step dynamics whose held phone turns in the hand as OxIOD's (:mod:`imot.data.simulator.hand`, version 7).
+MEASURED_HAND = ("oxiod",)
 
 
 def make_placement(name: str, rng: np.random.Generator, rate_hz: float = 200.0, locked: bool = False,

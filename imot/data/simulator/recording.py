@@ -17,7 +17,15 @@ from imot import rotations
 from imot.data.sequence import Sequence
 from imot.data.simulator.body import Walker
 from imot.data.simulator.config import SimConfig, Subject, sample_subject
-from imot.data.simulator.placements import MEASURED_VIBRATION, Placement, blend_poses, make_placement, smoothstep5
+from imot.data.simulator.hand import add_hand_rotation
+from imot.data.simulator.placements import (
+    MEASURED_HAND,
+    MEASURED_VIBRATION,
+    Placement,
+    blend_poses,
+    make_placement,
+    smoothstep5,
+)
 from imot.data.simulator.planner import Plan, control_spline, plan_path
 from imot.data.simulator.sensors import DeviceModel, measure, sample_device, true_kinematics, true_kinematics_exact
 from imot.data.simulator.vibration import add_trolley_vibration
@@ -26,11 +34,12 @@ TROLLEY_HEIGHT_M = 0.95
 #: info.json's simulator version by (pendulum phases, step dynamics): 1 drew the phases uniformly, 3 locks them to
 #: the gait with a passive pendulum's bag (2, at commit 16c0f5c only, locked them with version 1's bag amplitudes), 4
 #: adds the step motion measured on OxIOD (SimConfig.step_dynamics "v4"), 5 carries the chest-strapped phone and the
-#: shoulder's pendulums as 4 carries the held one ("v5"), 6 vibrates the trolley as OxIOD's ("oxiod",
-#: :mod:`imot.data.simulator.vibration`). Other mixes have no number (None); info.json records both settings
+#: shoulder's pendulums as 4 carries the held one ("v5"), 6 vibrates the trolley as OxIOD's ("v6",
+#: :mod:`imot.data.simulator.vibration`), 7 turns the held phone in the hand as OxIOD's ("oxiod",
+#: :mod:`imot.data.simulator.hand`). Other mixes have no number (None); info.json records both settings
 #: whatever the version.
 SIMULATOR_VERSION = {("uniform", "v3"): 1, ("gait", "v3"): 3, ("gait", "v4"): 4, ("gait", "v5"): 5,
-                     ("gait", "oxiod"): 6}
+                     ("gait", "v6"): 6, ("gait", "oxiod"): 7}
 BLEND_S = 2.0  # duration of a placement change
 
 
@@ -131,6 +140,17 @@ def _truth(pose: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]], walker: 
     return truth
 
 
+def _held_share(first: str, change_to: str, t_switch: float | None, t: np.ndarray) -> np.ndarray | None:
+    """(N,) share of the phone held in the hand at each instant (across a placement change, as the poses blend),
+    or None if it never is."""
+    if "handheld" not in (first, change_to):
+        return None
+    if t_switch is None:
+        return np.ones_like(t)
+    to_b = smoothstep5((t - t_switch + BLEND_S / 2) / BLEND_S)
+    return to_b if change_to == "handheld" else 1.0 - to_b
+
+
 def _timeline(first: str, change_to: str, t_switch: float | None, end_s: float) -> list[dict[str, Any]]:
     """The placements and when each was worn."""
     if t_switch is None:
@@ -213,6 +233,9 @@ def simulate_recording(config: SimConfig | None = None, subject: int = 0, record
     truth = _truth(_pose_of(walker, subj, pl_a, pl_b, t_switch), walker, plan, rel_t, exact_derivatives)
     if first == "trolley" and cfg.step_dynamics in MEASURED_VIBRATION:  # its own draws: the others stay as they were
         add_trolley_vibration(truth, cfg.rate_hz, _rng(seed, subject, recording, 6))
+    held = _held_share(first, change_to, t_switch, rel_t)
+    if held is not None and cfg.step_dynamics in MEASURED_HAND:
+        add_hand_rotation(truth, cfg.rate_hz, _rng(seed, subject, recording, 7), held)
     t0 = float(np.round(rng.uniform(20.0, 300.0), 3))  # seconds since boot, as phones stamp them
     t = t0 + rel_t
     dev = sample_device(rng, cfg.noise)

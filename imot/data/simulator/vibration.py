@@ -23,9 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from imot import rotations
-from imot.data.sequence import GRAVITY
-from imot.data.simulator.realism import left_of
+from imot.data.simulator.small_motion import integrate_periodic, spectral_noise, travel_to_world, turn_phone
 
 #: Band centres [Hz] of :data:`ASD`: 2 Hz bands from 3 to 49 Hz.
 BAND_HZ = np.arange(4.0, 49.0, 2.0)
@@ -54,20 +52,7 @@ GAIN_RANGE = (0.85, 1.3)
 
 def vibration_noise(n: int, rate_hz: float, rng: np.random.Generator) -> np.ndarray:
     """(n, 6) stationary noise whose amplitude spectral density is :data:`ASD` (for 1 m/s), by channel."""
-    freq = np.fft.rfftfreq(n, 1.0 / rate_hz)
-    inside = (freq >= BAND_EDGES_HZ[0]) & (freq <= BAND_EDGES_HZ[1])
-    shape = np.stack([np.interp(freq, BAND_HZ, row) * inside for row in ASD], axis=1)
-    white = np.fft.rfft(rng.standard_normal((n, ASD.shape[0])), axis=0)
-    return np.fft.irfft(white * shape * np.sqrt(rate_hz / 2.0), n=n, axis=0)  # unit white: PSD 2 / rate
-
-
-def _integrate(x: np.ndarray, rate_hz: float) -> np.ndarray:
-    """The zero-mean integral of (n, k) ``x`` over time, in the frequency domain (``x`` taken as periodic)."""
-    spec = np.fft.rfft(x, axis=0)
-    freq = np.fft.rfftfreq(x.shape[0], 1.0 / rate_hz)
-    spec[0] = 0.0
-    spec[1:] /= (2j * np.pi * freq[1:])[:, None]
-    return np.fft.irfft(spec, n=x.shape[0], axis=0)
+    return spectral_noise(n, rate_hz, BAND_HZ, ASD, BAND_EDGES_HZ, rng)
 
 
 def add_trolley_vibration(truth: dict[str, np.ndarray], rate_hz: float, rng: np.random.Generator) -> None:
@@ -75,28 +60,20 @@ def add_trolley_vibration(truth: dict[str, np.ndarray], rate_hz: float, rng: np.
     phone moves by d(t) = n(t) s(t) about its path, n stationary noise of :data:`ASD`'s spectrum integrated twice,
     so its velocity n' s + n s' and acceleration n'' s + 2 n' s' + n s'' are d's derivatives and all three vanish
     where the trolley stands; likewise its small turns and angular rate; then the specific force of it all."""
-    n = truth["vel"].shape[0]
     gain = rng.uniform(*GAIN_RANGE)
     dt = 1.0 / rate_hz
     speed = np.linalg.norm(truth["vel"][:, :2], axis=1)
-    ahead = truth["vel"][:, :2] / np.maximum(speed[:, None], 1e-9)
-    left = left_of(ahead)
+    ahead = truth["vel"][:, :2] / np.maximum(speed[:, None], 1e-9)  # the trolley's axes turn slowly
     s, s1 = gain * speed, gain * np.gradient(speed, dt)
     s2 = np.gradient(s1, dt)
-    noise = vibration_noise(n, rate_hz, rng)  # n'' for the acceleration, n' for the angular rate
+    noise = vibration_noise(truth["vel"].shape[0], rate_hz, rng)  # n'' for the acceleration, n' for the rate
     acc_n, rate_n = noise[:, :3], noise[:, 3:]
-    vel_n = _integrate(acc_n, rate_hz)
-    pos_n = _integrate(vel_n, rate_hz)
-    turn_n = _integrate(rate_n, rate_hz)
-
-    def to_world(x: np.ndarray) -> np.ndarray:  # the trolley's fore-aft, left and up axes (they turn slowly)
-        return np.concatenate([x[:, :1] * ahead + x[:, 1:2] * left, x[:, 2:3]], axis=1)
-
-    truth["pos"] = truth["pos"] + to_world(pos_n * s[:, None])
-    truth["vel"] = truth["vel"] + to_world(vel_n * s[:, None] + pos_n * s1[:, None])
-    truth["acc"] = truth["acc"] + to_world(acc_n * s[:, None] + 2 * vel_n * s1[:, None] + pos_n * s2[:, None])
-    turn, rate = to_world(turn_n * s[:, None]), to_world(rate_n * s[:, None] + turn_n * s1[:, None])
-    q = rotations.canonical(rotations.multiply(rotations.rotvec_quaternion(turn), truth["ori"]))
-    truth["ori"] = q  # turned about world axes by milliradians: the body rate gains that rate seen in the body
-    truth["gyro"] = truth["gyro"] + rotations.rotate(rotations.conjugate(q), rate)
-    truth["specific_force"] = rotations.rotate(rotations.conjugate(q), truth["acc"] + np.array([0.0, 0.0, GRAVITY]))
+    vel_n = integrate_periodic(acc_n, rate_hz)
+    pos_n = integrate_periodic(vel_n, rate_hz)
+    turn_n = integrate_periodic(rate_n, rate_hz)
+    truth["pos"] = truth["pos"] + travel_to_world(pos_n * s[:, None], ahead)
+    truth["vel"] = truth["vel"] + travel_to_world(vel_n * s[:, None] + pos_n * s1[:, None], ahead)
+    truth["acc"] = truth["acc"] + travel_to_world(acc_n * s[:, None] + 2 * vel_n * s1[:, None] + pos_n * s2[:, None],
+                                                  ahead)
+    turn_phone(truth, travel_to_world(turn_n * s[:, None], ahead),
+               travel_to_world(rate_n * s[:, None] + turn_n * s1[:, None], ahead))

@@ -1,0 +1,59 @@
+"""A held phone's own rotation in the hand, as OxIOD's held phone measures it (the simulator's version 7).
+
+Why: at the step rate a real held phone rolls 2.5-10 times and yaws 1.5-6 times as much as version 6's, and it
+turns by 0.06-0.16 rad/s at 3-8 Hz where version 6's hand, which wobbles only at 0.05-0.6 Hz, has almost nothing
+(benchmarks/hand_rotation.py; OxIOD's trolley phone at rest measures 0.001-0.004 rad/s there, so it is motion, not
+the gyroscope's noise). A network trained on simulated walks reads its speed partly from the angular rate, so the
+difference matters: with this rotation in the recipe's simulated held walkers, a network trained on OxIOD's
+trolley walks reads the real held walks closer to their direction and speed (docs/results/robustness).
+
+The model: stationary Gaussian angular-rate noise whose amplitude spectral density :data:`ASD` is what OxIOD's three
+held training walks (handheld/data1/2-4) have beyond version 6's held phone (the root of the difference of their
+mean powers, Welch over 2 s segments of the walking stretches, six simulated walkers at OxIOD's pace), about the
+direction of travel, the axis to its left and the vertical, 1.5-20 Hz; times the gait's intensity (none where the
+walker stands), times one gain per walk in :data:`GAIN_RANGE`. The phone turns about its own centre: a few
+milliradians about a wrist 0.1 m away would move it by a fraction of a millimetre. The real rotation's phase
+against the gait is not modelled (the noise has none): a network should not read the walk from it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from imot.data.simulator.small_motion import integrate_periodic, spectral_noise, travel_to_world, turn_phone
+
+#: Band centres [Hz] of :data:`ASD`, 0.5 Hz apart.
+BAND_HZ = np.arange(1.5, 20.01, 0.5)
+#: Angular-rate amplitude spectral density [rad/s / sqrt(Hz)] about the direction of travel, its left and up.
+ASD = np.array([
+    [0.0661, 0.0786, 0.0659, 0.0590, 0.0590, 0.0540, 0.0534, 0.0538, 0.0604, 0.0603, 0.0565, 0.0534, 0.0569,
+     0.0579, 0.0526, 0.0483, 0.0478, 0.0433, 0.0356, 0.0297, 0.0256, 0.0206, 0.0169, 0.0139, 0.0116, 0.0096,
+     0.0082, 0.0070, 0.0058, 0.0051, 0.0044, 0.0038, 0.0032, 0.0028, 0.0025, 0.0022, 0.0020, 0.0018],
+    [0.0180, 0.0636, 0.0799, 0.0751, 0.0764, 0.0691, 0.0671, 0.0783, 0.0858, 0.0802, 0.0775, 0.0665, 0.0590,
+     0.0514, 0.0405, 0.0341, 0.0323, 0.0307, 0.0282, 0.0256, 0.0230, 0.0201, 0.0172, 0.0148, 0.0125, 0.0103,
+     0.0088, 0.0073, 0.0060, 0.0051, 0.0044, 0.0038, 0.0035, 0.0032, 0.0028, 0.0026, 0.0024, 0.0022],
+    [0.0975, 0.0666, 0.0533, 0.0499, 0.0514, 0.0356, 0.0297, 0.0269, 0.0253, 0.0265, 0.0257, 0.0253, 0.0285,
+     0.0312, 0.0311, 0.0309, 0.0324, 0.0314, 0.0283, 0.0255, 0.0229, 0.0194, 0.0163, 0.0134, 0.0111, 0.0091,
+     0.0071, 0.0057, 0.0046, 0.0040, 0.0034, 0.0029, 0.0025, 0.0021, 0.0019, 0.0017, 0.0016, 0.0014],
+])
+#: Where the spectrum is (below: the trunk's own turning, which version 6 has; above: it has fallen 40-fold).
+BAND_EDGES_HZ = (1.25, 20.0)
+#: One gain per walk on :data:`ASD` (an assumption: OxIOD's three walks are one person's, so their spread is not).
+GAIN_RANGE = (0.8, 1.25)
+
+
+def add_hand_rotation(truth: dict[str, np.ndarray], rate_hz: float, rng: np.random.Generator,
+                      weight: np.ndarray | float = 1.0) -> None:
+    """Turn the held phone of ``truth`` in place by turn(t) = r(t) s(t), r the integral of noise of :data:`ASD`'s
+    spectrum and s the gain times the gait's intensity times ``weight`` (the share of the phone held in the hand
+    at each instant, 1 throughout by default), so that its rate r' s + r s' is turn's derivative and both vanish
+    where the walker stands; the axes follow the walker's direction of travel."""
+    gain = rng.uniform(*GAIN_RANGE)
+    body = truth["body_vel"][:, :2]
+    ahead = body / np.maximum(np.linalg.norm(body, axis=1)[:, None], 1e-9)
+    s = gain * truth["gait"] * weight
+    s1 = np.gradient(s, 1.0 / rate_hz)
+    rate_n = spectral_noise(truth["vel"].shape[0], rate_hz, BAND_HZ, ASD, BAND_EDGES_HZ, rng)
+    turn_n = integrate_periodic(rate_n, rate_hz)
+    turn_phone(truth, travel_to_world(turn_n * s[:, None], ahead),
+               travel_to_world(rate_n * s[:, None] + turn_n * s1[:, None], ahead))
