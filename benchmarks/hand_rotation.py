@@ -12,15 +12,11 @@ Usage: .venv/bin/python benchmarks/hand_rotation.py [--data ../shared/data/oxiod
 from __future__ import annotations
 
 import argparse
-import warnings
-from pathlib import Path
 
 import numpy as np
 
-from imot import rotations
-from imot.data import read_sequence
-from imot.data.simulator import SimConfig, simulate_recording
-from imot.data.simulator.realism import ROTATION_BANDS, rotation_bands
+from imot.data.simulator import SimConfig
+from imot.data.simulator.realism import ROTATION_BANDS, oxiod_walks, rotation_bands, simulated_walks
 
 RATE = 100.0
 OXIOD_PACE = {"walker_cadence_hz": (1.45, 1.60), "walker_step_ratio": (0.41, 0.44)}
@@ -41,26 +37,16 @@ def main() -> None:
     heads = " | ".join(f"{lo:g}-{hi:g} Hz roll/pitch/yaw [rad/s]" for lo, hi in ROTATION_BANDS)
     print(f"| walk | {heads} |")
     print("|---" * (len(ROTATION_BANDS) + 1) + "|")
-    real = sorted(Path(args.data).glob("handheld/*/syn/imu*.csv"))
+    real = list(oxiod_walks(args.data, "handheld"))
     if not real:
         print(f"(no OxIOD handheld walks under {args.data})")
-    for path in real:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # OxIOD's constant time column: the reader says so and uses 100 Hz
-            seq = read_sequence(path, format="oxiod")
-        print(row(f"OxIOD {path.parts[-3]}/{path.stem.removeprefix('imu')}",
-                  rotation_bands(rotations.rotate(seq.ori_gt, seq.acc), rotations.rotate(seq.ori_gt, seq.gyro),
-                                 seq.pos, seq.rate_hz)))
+    for name, acc, gyro, pos, rate in real:
+        print(row(f"OxIOD {name}", rotation_bands(acc, gyro, pos, rate)))
     for label, arm in ARMS.items():
         cfg = SimConfig(subjects=args.walkers, minutes_per_subject=args.minutes, recordings_per_subject=1,
                         rate_hz=RATE, placements=("handheld",), **arm)
-        for s in range(args.walkers):
-            rec = simulate_recording(cfg, subject=s, recording=1, placement="handheld", change_to="handheld")
-            q = rec.truth["ori"]
-            print(row(f"simulated, {label}, walker {s}",
-                      rotation_bands(rotations.rotate(q, rec.streams["acce"]), rotations.rotate(q, rec.streams["gyro"]),
-                                     rec.truth["pos"], RATE)))
-
+        for name, acc, gyro, pos, rate in simulated_walks(cfg, "handheld"):
+            print(row(f"simulated, {label}, {name}", rotation_bands(acc, gyro, pos, rate)))
 
 if __name__ == "__main__":
     main()

@@ -12,13 +12,9 @@ Usage: .venv/bin/python benchmarks/trolley_vibration.py [--data ../shared/data/o
 from __future__ import annotations
 
 import argparse
-import warnings
-from pathlib import Path
 
-from imot import rotations
-from imot.data import read_sequence
-from imot.data.simulator import SimConfig, simulate_recording
-from imot.data.simulator.realism import Vibration, vibration
+from imot.data.simulator import SimConfig
+from imot.data.simulator.realism import Vibration, oxiod_walks, simulated_walks, vibration
 
 RATE = 100.0
 
@@ -38,26 +34,16 @@ def main() -> None:
     print("| walk | fore-aft | left | up | all [m/s^2 per m/s] | angular rate [rad/s per m/s] | "
           "correlation with speed |")
     print("|---|---|---|---|---|---|---|")
-    real = sorted(Path(args.data).glob("trolley/*/syn/imu*.csv"))
+    real = list(oxiod_walks(args.data, "trolley"))
     if not real:
         print(f"(no OxIOD trolley walks under {args.data})")
-    for path in real:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # OxIOD's constant time column: the reader says so and uses 100 Hz
-            seq = read_sequence(path, format="oxiod")
-        name = f"OxIOD {path.parts[-3]}/{path.stem.removeprefix('imu')}"
-        print(row(name, vibration(rotations.rotate(seq.ori_gt, seq.acc), rotations.rotate(seq.ori_gt, seq.gyro),
-                                  seq.pos, seq.rate_hz)))
+    for name, acc, gyro, pos, rate in real:
+        print(row(f"OxIOD {name}", vibration(acc, gyro, pos, rate)))
     for dynamics, label in (("oxiod", "versions 6 and 7"), ("v5", "version 5")):
         cfg = SimConfig(subjects=args.walkers, minutes_per_subject=args.minutes, recordings_per_subject=1,
                         rate_hz=RATE, placements=("trolley",), step_dynamics=dynamics)
-        for s in range(args.walkers):
-            rec = simulate_recording(cfg, subject=s, recording=1, placement="trolley", change_to="trolley")
-            q = rec.truth["ori"]
-            print(row(f"simulated, {label}, walker {s}",
-                      vibration(rotations.rotate(q, rec.streams["acce"]), rotations.rotate(q, rec.streams["gyro"]),
-                                rec.truth["pos"], RATE)))
-
+        for name, acc, gyro, pos, rate in simulated_walks(cfg, "trolley"):
+            print(row(f"simulated, {label}, {name}", vibration(acc, gyro, pos, rate)))
 
 if __name__ == "__main__":
     main()

@@ -7,8 +7,11 @@ point), so the simulator must get that relation right, not just the overall acce
 
 from __future__ import annotations
 
+import warnings
+from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import NamedTuple
+from pathlib import Path
+from typing import Any, NamedTuple
 
 import numpy as np
 from scipy.signal import butter, hilbert, sosfiltfilt
@@ -190,3 +193,34 @@ def rotation_bands(acc: np.ndarray, gyro: np.ndarray, pos: np.ndarray, rate_hz: 
         about = np.stack([(g[:, :2] * w.ahead).sum(axis=1), (g[:, :2] * left).sum(axis=1), g[:, 2]], axis=1)
         out[i] = np.sqrt(np.mean(about[w.moving] ** 2, axis=0))
     return out
+
+
+#: A walk for the statistics above: (name, acceleration and angular rate in the global frame, positions, rate).
+GlobalWalk = tuple[str, np.ndarray, np.ndarray, np.ndarray, float]
+
+
+def oxiod_walks(root: str | Path, placement: str) -> Iterator[GlobalWalk]:
+    """OxIOD's walks of ``placement`` ("handheld", "trolley", ...) under ``root``, turned to the world with Vicon's
+    orientation (imot's OxIOD reader), named ``session/K``; none if ``root`` holds none."""
+    from imot import rotations
+    from imot.data import read_sequence
+
+    for path in sorted(Path(root).glob(f"{placement}/*/syn/imu*.csv")):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # OxIOD's constant time column: the reader says so and uses 100 Hz
+            seq = read_sequence(path, format="oxiod")
+        yield (f"{path.parts[-3]}/{path.stem.removeprefix('imu')}", rotations.rotate(seq.ori_gt, seq.acc),
+               rotations.rotate(seq.ori_gt, seq.gyro), seq.pos, seq.rate_hz)
+
+
+def simulated_walks(cfg: Any, placement: str) -> Iterator[GlobalWalk]:
+    """One recording of ``placement`` per walker of the simulator config ``cfg`` (a SimConfig), in the global frame
+    of its true orientation, named ``walker K``."""
+    from imot import rotations
+    from imot.data.simulator.recording import simulate_recording
+
+    for s in range(cfg.subjects):
+        rec = simulate_recording(cfg, subject=s, recording=1, placement=placement, change_to=placement)
+        q = rec.truth["ori"]
+        yield (f"walker {s}", rotations.rotate(q, rec.streams["acce"]), rotations.rotate(q, rec.streams["gyro"]),
+               rec.truth["pos"], cfg.rate_hz)
