@@ -536,6 +536,13 @@ def test_step_band_refuses_what_it_cannot_measure():
     bad[7, 2] = np.nan
     with pytest.raises(ValueError, match="NaN"):
         step_band(bad, np.zeros((2000, 3)), 100.0)
+    t = np.arange(2000) / 100.0  # a walk north; its angular rate not finite, or not shaped like it
+    pos, acc = np.outer(t, [0.0, 1.0, 0.0]), np.outer(np.sin(2 * np.pi * 1.8 * t), [0.0, 0.0, 1.0])
+    gyro = np.zeros((2000, 3))
+    gyro[5, 0] = np.nan
+    for g in (gyro, np.zeros((2000, 2))):
+        with pytest.raises(ValueError, match="gyro must be a finite"):
+            step_band(acc, pos, 100.0, gyro=g)
 
 
 def _sim_vibration(k: int, step_dynamics: str):
@@ -624,3 +631,27 @@ def test_the_held_phone_turns_in_the_hand_as_oxiods():
     late = rec.t - rec.t[0] > end
     np.testing.assert_allclose(rec.truth["gyro"][late], old.truth["gyro"][late], rtol=0, atol=1e-12)
     assert np.abs(rec.truth["gyro"][~late] - old.truth["gyro"][~late]).max() > 0.05
+
+
+def test_walks_for_the_real_against_simulated_statistics(tmp_path):
+    """realism.oxiod_walks and simulated_walks: named walks in the global frame, in the travel frame's inverse."""
+    from conftest import shared_data
+
+    from imot.data.simulator.realism import in_travel_frame, oxiod_walks, simulated_walks
+    from imot.data.simulator.small_motion import travel_to_world
+
+    ahead = np.array([[1.0, 0.0], [0.0, 1.0], [np.sqrt(0.5), -np.sqrt(0.5)]])
+    x = np.array([[1.0, 2.0, 3.0], [1.0, 2.0, 3.0], [0.5, -1.0, 0.0]])
+    np.testing.assert_allclose(in_travel_frame(travel_to_world(x, ahead), ahead), x, atol=1e-12)
+    np.testing.assert_allclose(travel_to_world(x, ahead)[1], [-2.0, 1.0, 3.0])  # ahead north: left is west
+    assert list(oxiod_walks(tmp_path, "handheld")) == []  # no walks under an empty folder
+    cfg = SimConfig(subjects=2, minutes_per_subject=0.25, recordings_per_subject=1, rate_hz=100.0,
+                    placements=("pocket",))
+    sim = list(simulated_walks(cfg, "pocket"))
+    assert [w[0] for w in sim] == ["walker 0", "walker 1"] and sim[0][1].shape == (1500, 3) and sim[0][4] == 100.0
+    np.testing.assert_allclose(np.median(sim[0][1][:, 2]), GRAVITY, atol=0.05)  # global frame: gravity on z
+    real = list(oxiod_walks(shared_data("oxiod"), "handheld"))
+    assert [w[0] for w in real] == ["data1/2", "data1/3", "data1/4", "data1/7"]
+    name, acc, gyro, pos, rate = real[0]
+    assert acc.shape == gyro.shape == pos.shape and rate == 100.0
+    np.testing.assert_allclose(np.median(acc[:, 2]), GRAVITY, atol=0.3)  # the iPhone reads g 2 % low

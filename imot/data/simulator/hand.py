@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from imot.data.simulator.small_motion import integrate_periodic, spectral_noise, travel_to_world, turn_phone
+from imot.data.simulator.small_motion import spectral_noise, turn_phone
 
 #: Band centres [Hz] of :data:`ASD`, 0.5 Hz apart.
 BAND_HZ = np.arange(1.5, 20.01, 0.5)
@@ -44,16 +44,14 @@ GAIN_RANGE = (0.8, 1.25)
 
 def add_hand_rotation(truth: dict[str, np.ndarray], rate_hz: float, rng: np.random.Generator,
                       weight: np.ndarray | float = 1.0) -> None:
-    """Turn the held phone of ``truth`` in place by turn(t) = r(t) s(t), r the integral of noise of :data:`ASD`'s
-    spectrum and s the gain times the gait's intensity times ``weight`` (the share of the phone held in the hand
-    at each instant, 1 throughout by default), so that its rate r' s + r s' is turn's derivative and both vanish
-    where the walker stands; the axes follow the walker's direction of travel."""
+    """Turn the held phone of ``truth`` in place by noise of :data:`ASD`'s spectrum (:func:`.small_motion.turn_phone`)
+    scaled by the gain times the gait's intensity times ``weight`` (the share of the phone held in the hand at each
+    instant, 1 throughout by default), so that it vanishes where the walker stands; the axes follow the walker's
+    direction of travel."""
     gain = rng.uniform(*GAIN_RANGE)
     body = truth["body_vel"][:, :2]
     ahead = body / np.maximum(np.linalg.norm(body, axis=1)[:, None], 1e-9)
     s = gain * truth["gait"] * weight
     s1 = np.gradient(s, 1.0 / rate_hz)
     rate_n = spectral_noise(truth["vel"].shape[0], rate_hz, BAND_HZ, ASD, BAND_EDGES_HZ, rng)
-    turn_n = integrate_periodic(rate_n, rate_hz)
-    turn_phone(truth, travel_to_world(turn_n * s[:, None], ahead),
-               travel_to_world(rate_n * s[:, None] + turn_n * s1[:, None], ahead))
+    turn_phone(truth, rate_n, s, s1, ahead, rate_hz)

@@ -52,6 +52,20 @@ def left_of(ahead: np.ndarray) -> np.ndarray:
     return np.stack([-ahead[:, 1], ahead[:, 0]], axis=1)
 
 
+def in_travel_frame(x: np.ndarray, ahead: np.ndarray) -> np.ndarray:
+    """(N, 3) global vectors -> their components along the direction of travel ``ahead`` (N, 2 unit), to its left
+    and up (the inverse of :func:`imot.data.simulator.small_motion.travel_to_world`)."""
+    return np.stack([(x[:, :2] * ahead).sum(axis=1), (x[:, :2] * left_of(ahead)).sum(axis=1), x[:, 2]], axis=1)
+
+
+def _gyro_like(gyro: np.ndarray, acc: np.ndarray) -> np.ndarray:
+    """The angular rate as float64, refused unless it is finite and shaped like the acceleration."""
+    gyro = np.asarray(gyro, dtype=np.float64)
+    if gyro.shape != acc.shape or not np.isfinite(gyro).all():
+        raise ValueError(f"gyro must be a finite (N, 3) like acc, got {gyro.shape}")
+    return gyro
+
+
 def _band(f0: float, rate_hz: float) -> np.ndarray:
     return butter(2, [f0 - STEP_BAND_HALF_HZ, f0 + STEP_BAND_HALF_HZ], "band", fs=rate_hz, output="sos")
 
@@ -106,11 +120,7 @@ def step_band(acc: np.ndarray, pos: np.ndarray, rate_hz: float, gyro: np.ndarray
     coherence = float(np.abs(cross) / np.sqrt(np.mean(np.abs(h_fa) ** 2) * np.mean(np.abs(h_up) ** 2)))
     pitch_lead = None
     if gyro is not None:
-        gyro = np.asarray(gyro, dtype=np.float64)
-        if gyro.shape != acc.shape:
-            raise ValueError(f"gyro must be (N, 3) like acc, got {gyro.shape}")
-        left = left_of(ahead)
-        pitch_rate = (sosfiltfilt(bp, gyro[:, :2], axis=0) * left).sum(axis=1)
+        pitch_rate = (sosfiltfilt(bp, _gyro_like(gyro, acc)[:, :2], axis=0) * left_of(ahead)).sum(axis=1)
         pitch_lead = _lead_deg(hilbert(pitch_rate)[moving], h_up)
     return StepBand(step_hz=f0, fore_aft_rms=float(np.sqrt(np.mean(fore_aft**2))),
                     vertical_rms=float(np.sqrt(np.mean(up**2))), phase_deg=_lead_deg(h_fa, h_up),
@@ -121,10 +131,8 @@ def step_cycle(acc: np.ndarray, pos: np.ndarray, rate_hz: float, bins: int = 36)
     """(bins, 3) mean fore-aft, lateral (left) and vertical acceleration (0.5-12 Hz) over the step phase, whose
     0 is the vertical step-band acceleration's peak, where the walker moves; ``acc`` as for :func:`step_band`."""
     acc, pos, ahead, _, moving, f0 = walk(acc, pos, rate_hz)
-    left = left_of(ahead)
     phase = np.angle(hilbert(sosfiltfilt(_band(f0, rate_hz), acc[:, 2])))
-    a = sosfiltfilt(butter(2, [0.5, 12.0], "band", fs=rate_hz, output="sos"), acc, axis=0)
-    comp = np.stack([(a[:, :2] * ahead).sum(axis=1), (a[:, :2] * left).sum(axis=1), a[:, 2]], axis=1)
+    comp = in_travel_frame(sosfiltfilt(butter(2, [0.5, 12.0], "band", fs=rate_hz, output="sos"), acc, axis=0), ahead)
     b = ((phase + np.pi) / (2 * np.pi) * bins).astype(int) % bins
     sums = np.zeros((bins, 3))
     np.add.at(sums, b[moving], comp[moving])
@@ -149,14 +157,11 @@ def vibration(acc: np.ndarray, gyro: np.ndarray, pos: np.ndarray, rate_hz: float
     """``acc``, ``gyro``: (N, 3) in the global frame, z up; ``pos``: (N, 3) [m]. The per-m/s figures are RMS
     over the walking stretches over their median speed (the vibration of a trolley grows with its speed)."""
     w = walk(acc, pos, rate_hz)
-    gyro = np.asarray(gyro, dtype=np.float64)
-    if gyro.shape != w.acc.shape or not np.isfinite(gyro).all():
-        raise ValueError(f"gyro must be a finite (N, 3) like acc, got {gyro.shape}")
+    gyro = _gyro_like(gyro, w.acc)
     hi = min(49.0, 0.45 * rate_hz)
     sos = butter(4, [3.0, hi], "band", fs=rate_hz, output="sos")
-    a, g = sosfiltfilt(sos, w.acc, axis=0), sosfiltfilt(sos, gyro, axis=0)
-    left = left_of(w.ahead)
-    comp = np.stack([(a[:, :2] * w.ahead).sum(axis=1), (a[:, :2] * left).sum(axis=1), a[:, 2]], axis=1)
+    g = sosfiltfilt(sos, gyro, axis=0)
+    comp = in_travel_frame(sosfiltfilt(sos, w.acc, axis=0), w.ahead)
     v = float(np.median(w.speed[w.moving]))
     per = np.sqrt(np.mean(comp[w.moving] ** 2, axis=0)) / v
     g_per = float(np.sqrt(np.mean(np.sum(g[w.moving] ** 2, axis=1)))) / v
@@ -181,16 +186,13 @@ def rotation_bands(acc: np.ndarray, gyro: np.ndarray, pos: np.ndarray, rate_hz: 
     speed instead of 0.5), so the phone's rotation in the hand must be a real one's too. ``acc``, ``gyro``: (N, 3)
     in the global frame, z up; ``pos``: (N, 3) [m]."""
     w = walk(acc, pos, rate_hz)
-    gyro = np.asarray(gyro, dtype=np.float64)
-    if gyro.shape != w.acc.shape or not np.isfinite(gyro).all():
-        raise ValueError(f"gyro must be a finite (N, 3) like acc, got {gyro.shape}")
-    left = left_of(w.ahead)
+    gyro = _gyro_like(gyro, w.acc)
     out = np.zeros((len(bands), 3))
     for i, (lo, hi) in enumerate(bands):
         if not 0 < lo < hi < 0.5 * rate_hz:
             raise ValueError(f"band {lo:g}-{hi:g} Hz must lie in (0, {0.5 * rate_hz:g}) Hz, low below high")
-        g = sosfiltfilt(butter(2, [lo, hi], "band", fs=rate_hz, output="sos"), gyro, axis=0)
-        about = np.stack([(g[:, :2] * w.ahead).sum(axis=1), (g[:, :2] * left).sum(axis=1), g[:, 2]], axis=1)
+        about = in_travel_frame(sosfiltfilt(butter(2, [lo, hi], "band", fs=rate_hz, output="sos"), gyro, axis=0),
+                                w.ahead)
         out[i] = np.sqrt(np.mean(about[w.moving] ** 2, axis=0))
     return out
 

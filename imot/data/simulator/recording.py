@@ -43,6 +43,11 @@ SIMULATOR_VERSION = {("uniform", "v3"): 1, ("gait", "v3"): 3, ("gait", "v4"): 4,
 BLEND_S = 2.0  # duration of a placement change
 
 
+def simulator_version(cfg: SimConfig) -> int | None:
+    """The simulator version a config's walks are (:data:`SIMULATOR_VERSION`; None for a mix without a number)."""
+    return SIMULATOR_VERSION.get((cfg.pendulum_phases, cfg.step_dynamics))
+
+
 @dataclass
 class Recording:
     """A simulated recording: sensor streams (RoNIN ``synced/`` names), truth and info.json content."""
@@ -185,7 +190,7 @@ def _info(name: str, subject: int, recording: int, cfg: SimConfig, seed: int, su
         "placement_change_blend_s": BLEND_S if len(timeline) > 1 else 0.0,
         "environment": {"kind": env, "half_size_m": list(plan.half_size)},
         "simulator": {
-            "version": SIMULATOR_VERSION.get((cfg.pendulum_phases, cfg.step_dynamics)),
+            "version": simulator_version(cfg),
             "pendulum_phases": cfg.pendulum_phases,
             "step_dynamics": cfg.step_dynamics,
             "placement_plan": cfg.placement_plan,

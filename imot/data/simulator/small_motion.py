@@ -40,9 +40,15 @@ def travel_to_world(x: np.ndarray, ahead: np.ndarray) -> np.ndarray:
     return np.concatenate([x[:, :1] * ahead + x[:, 1:2] * left, x[:, 2:3]], axis=1)
 
 
-def turn_phone(truth: dict[str, np.ndarray], turn: np.ndarray, rate: np.ndarray) -> None:
-    """Turn the phone of ``truth`` in place by the small global rotation vectors ``turn`` (n, 3) [rad] whose rate
-    is ``rate`` (n, 3) [rad/s]: its orientation, its angular rate in its own frame, its specific force."""
+def turn_phone(truth: dict[str, np.ndarray], rate_n: np.ndarray, s: np.ndarray, s1: np.ndarray,
+               ahead: np.ndarray, rate_hz: float) -> None:
+    """Turn the phone of ``truth`` in place by turn(t) = r(t) s(t) about the direction of travel ``ahead``, its left
+    and up, r the zero-mean integral of the angular-rate noise ``rate_n`` (n, 3) and s (n,) a scale whose derivative
+    is ``s1``, so that the rate r' s + r s' is turn's derivative and both vanish where s does: the phone's
+    orientation, its angular rate in its own frame and its specific force."""
+    turn_n = integrate_periodic(rate_n, rate_hz)
+    turn = travel_to_world(turn_n * s[:, None], ahead)
+    rate = travel_to_world(rate_n * s[:, None] + turn_n * s1[:, None], ahead)
     q = rotations.canonical(rotations.multiply(rotations.rotvec_quaternion(turn), truth["ori"]))
     truth["ori"] = q  # turned about world axes by milliradians: the body rate gains that rate seen in the body
     truth["gyro"] = truth["gyro"] + rotations.rotate(rotations.conjugate(q), rate)

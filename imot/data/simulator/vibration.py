@@ -70,10 +70,8 @@ def add_trolley_vibration(truth: dict[str, np.ndarray], rate_hz: float, rng: np.
     acc_n, rate_n = noise[:, :3], noise[:, 3:]
     vel_n = integrate_periodic(acc_n, rate_hz)
     pos_n = integrate_periodic(vel_n, rate_hz)
-    turn_n = integrate_periodic(rate_n, rate_hz)
     truth["pos"] = truth["pos"] + travel_to_world(pos_n * s[:, None], ahead)
     truth["vel"] = truth["vel"] + travel_to_world(vel_n * s[:, None] + pos_n * s1[:, None], ahead)
     truth["acc"] = truth["acc"] + travel_to_world(acc_n * s[:, None] + 2 * vel_n * s1[:, None] + pos_n * s2[:, None],
                                                   ahead)
-    turn_phone(truth, travel_to_world(turn_n * s[:, None], ahead),
-               travel_to_world(rate_n * s[:, None] + turn_n * s1[:, None], ahead))
+    turn_phone(truth, rate_n, s, s1, ahead, rate_hz)
